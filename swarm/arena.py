@@ -1,0 +1,246 @@
+"""The arena and the game configurations, loaded from data files.
+
+An arena is walls (segments) and rooms; a game configuration (the paper's
+Fig. 2 configurations A, C, D and Fig. 5 test cases ``intersect`` and
+``close``) is robots' start poses and interest points. Both are TOML files in
+``swarm/data``, loaded into frozen dataclasses that check themselves, so a bad
+file fails at load with a message naming the file and the field.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from dataclasses import dataclass, field
+from functools import cached_property
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ROBOT_RADIUS_M = 0.06
+TOP_SPEED_MPS = 0.12
+CLEARANCE_M = 0.10  # robot centre to wall surface: radius plus a 4 cm margin
+
+
+class ConfigError(ValueError):
+    """A data file that is missing or not what it should be."""
+
+
+@dataclass(frozen=True)
+class Wall:
+    x0: float
+    y0: float
+    x1: float
+    y1: float
+
+
+@dataclass(frozen=True)
+class Arena:
+    name: str
+    width_m: float
+    height_m: float
+    wall_thickness_m: float
+    walls: tuple[Wall, ...]
+    rooms: tuple[tuple[float, float, float, float], ...]
+
+    def __post_init__(self) -> None:
+        if not (self.width_m > 0 and self.height_m > 0):
+            raise ConfigError(f"arena {self.name}: width and height must be positive")
+
+    def contains(self, x: float, y: float) -> bool:
+        return 0.0 < x < self.width_m and 0.0 < y < self.height_m
+
+    def wall_distance(self, x: float, y: float) -> float:
+        """Distance from (x, y) to the nearest wall surface."""
+        return float(self._wall_distance(np.array([x]), np.array([y]))[0])
+
+    def _wall_distance(self, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+        best = np.full(xs.shape, np.inf)
+        for w in self.walls:
+            dx, dy = w.x1 - w.x0, w.y1 - w.y0
+            length2 = dx * dx + dy * dy
+            t = np.clip(((xs - w.x0) * dx + (ys - w.y0) * dy) / length2, 0.0, 1.0)
+            d = np.hypot(xs - (w.x0 + t * dx), ys - (w.y0 + t * dy))
+            best = np.minimum(best, d)
+        return best - self.wall_thickness_m / 2
+
+    def grid(self, resolution_m: float = 0.025, clearance_m: float = CLEARANCE_M) -> Grid:
+        return Grid.build(self, resolution_m, clearance_m)
+
+
+@dataclass(frozen=True)
+class Grid:
+    """Occupancy grid: ``free[j, i]`` is True where a robot centre may be."""
+
+    resolution_m: float
+    free: np.ndarray = field(repr=False)
+
+    @classmethod
+    def build(cls, arena: Arena, resolution_m: float, clearance_m: float) -> Grid:
+        nx = int(round(arena.width_m / resolution_m))
+        ny = int(round(arena.height_m / resolution_m))
+        xs, ys = np.meshgrid((np.arange(nx) + 0.5) * resolution_m,
+                             (np.arange(ny) + 0.5) * resolution_m)
+        free = arena._wall_distance(xs.ravel(), ys.ravel()).reshape(ny, nx) >= clearance_m
+        free &= (xs > 0) & (xs < arena.width_m) & (ys > 0) & (ys < arena.height_m)
+        free.setflags(write=False)
+        return cls(resolution_m, free)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.free.shape  # type: ignore[return-value]
+
+    def cell(self, x: float, y: float) -> tuple[int, int]:
+        ny, nx = self.free.shape
+        i = min(max(int(x / self.resolution_m), 0), nx - 1)
+        j = min(max(int(y / self.resolution_m), 0), ny - 1)
+        return i, j
+
+    def centre(self, i: int, j: int) -> tuple[float, float]:
+        return ((i + 0.5) * self.resolution_m, (j + 0.5) * self.resolution_m)
+
+    def is_free(self, x: float, y: float) -> bool:
+        i, j = self.cell(x, y)
+        return bool(self.free[j, i])
+
+
+@dataclass(frozen=True)
+class RobotStart:
+    id: str
+    x_m: float
+    y_m: float
+    yaw_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class InterestPoint:
+    id: str
+    x_m: float
+    y_m: float
+    robot: str | None = None  # pre-assigned (test cases); None means auctioned
+
+
+@dataclass(frozen=True)
+class GameConfig:
+    name: str
+    arena: Arena
+    robots: tuple[RobotStart, ...]
+    points: tuple[InterestPoint, ...]
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        where = f"game config {self.source or self.name}"
+        ids = [r.id for r in self.robots]
+        if len(set(ids)) != len(ids) or not ids:
+            raise ConfigError(f"{where}: robot ids must be unique and at least one")
+        pids = [p.id for p in self.points]
+        if len(set(pids)) != len(pids) or not pids:
+            raise ConfigError(f"{where}: interest point ids must be unique and at least one")
+        grid = self.grid
+        for thing in (*self.robots, *self.points):
+            if not grid.is_free(thing.x_m, thing.y_m):
+                raise ConfigError(f"{where}: {thing.id} at ({thing.x_m}, {thing.y_m}) is "
+                                  f"inside a wall or closer than {CLEARANCE_M} m to one")
+        for p in self.points:
+            if p.robot is not None and p.robot not in ids:
+                raise ConfigError(f"{where}: point {p.id} is assigned to unknown robot "
+                                  f"{p.robot!r}")
+
+    @cached_property
+    def grid(self) -> Grid:
+        return self.arena.grid()
+
+    def with_robots(self, n: int) -> GameConfig:
+        """This configuration with ``n`` robots: extra ones get free start places."""
+        if n < 1:
+            raise ConfigError(f"--robots {n}: expected at least 1")
+        if n <= len(self.robots):
+            robots = self.robots[:n]
+            kept = {r.id for r in robots}
+            points = tuple(p for p in self.points if p.robot is None or p.robot in kept)
+            return GameConfig(self.name, self.arena, robots, points, self.source)
+        robots = list(self.robots)
+        for x, y in self._spare_starts():
+            if len(robots) == n:
+                break
+            robots.append(RobotStart(f"r{len(robots) + 1}", x, y, 0.0))
+        if len(robots) < n:
+            raise ConfigError(f"--robots {n}: the arena has start places for {len(robots)}")
+        return GameConfig(self.name, self.arena, tuple(robots), self.points, self.source)
+
+    def _spare_starts(self) -> list[tuple[float, float]]:
+        """Free places 0.3 m apart, nearest the configured starts first."""
+        taken = [(r.x_m, r.y_m) for r in self.robots] + [(p.x_m, p.y_m) for p in self.points]
+        ox, oy = self.robots[0].x_m, self.robots[0].y_m
+        places = []
+        for j in range(int(self.arena.height_m / 0.3)):
+            for i in range(int(self.arena.width_m / 0.3)):
+                x, y = round(0.3 + 0.3 * i, 3), round(0.3 + 0.3 * j, 3)
+                if self.grid.is_free(x, y) and all(math.hypot(x - a, y - b) > 0.25
+                                                    for a, b in taken):
+                    places.append((x, y))
+        return sorted(places, key=lambda p: (math.hypot(p[0] - ox, p[1] - oy), p))
+
+
+def _data_file(kind: str, name: str) -> Path:
+    path = Path(name)
+    if path.suffix == ".toml" or path.exists():
+        return path
+    base = resources.files("swarm") / "data"
+    found = base / ("arenas" if kind == "arena" else "games") / f"{name}.toml"
+    return Path(str(found))
+
+
+def _read_toml(path: Path, what: str) -> dict[str, Any]:
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{what} {path}: no such file") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{what} {path}: not valid TOML ({exc})") from None
+
+
+def _number(table: dict[str, Any], key: str, where: str) -> float:
+    value = table.get(key)
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ConfigError(f"{where}: {key!r} must be a number, got {value!r}")
+    return float(value)
+
+
+def load_arena(name: str = "default") -> Arena:
+    path = _data_file("arena", name)
+    data = _read_toml(path, "arena")
+    where = f"arena {path}"
+    try:
+        walls = tuple(Wall(*map(float, w)) for w in data["walls"])
+        rooms = tuple(tuple(map(float, r)) for r in data.get("rooms", ()))
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ConfigError(f"{where}: walls/rooms must be lists of 4 numbers ({exc})") from None
+    return Arena(str(data.get("name", path.stem)), _number(data, "width_m", where),
+                 _number(data, "height_m", where),
+                 _number(data, "wall_thickness_m", where), walls, rooms)  # type: ignore[arg-type]
+
+
+def load_game(name: str) -> GameConfig:
+    """A configuration by name (``A``, ``C``, ``D``, ``intersect``, ``close``) or file."""
+    path = _data_file("game", name)
+    data = _read_toml(path, "game config")
+    where = f"game config {path}"
+    arena = load_arena(str(data.get("arena", "default")))
+    try:
+        robots = tuple(RobotStart(str(r["id"]), _number(r, "x_m", where), _number(r, "y_m", where),
+                                  float(r.get("yaw_rad", 0.0))) for r in data["robots"])
+        points = tuple(InterestPoint(str(p["id"]), _number(p, "x_m", where),
+                                     _number(p, "y_m", where), p.get("robot"))
+                       for p in data["points"])
+    except KeyError as exc:
+        raise ConfigError(f"{where}: missing {exc}") from None
+    return GameConfig(str(data.get("name", path.stem)), arena, robots, points, str(path))
+
+
+def game_names() -> list[str]:
+    base = resources.files("swarm") / "data" / "games"
+    return sorted(p.name.removesuffix(".toml") for p in base.iterdir()
+                  if p.name.endswith(".toml"))

@@ -1,0 +1,225 @@
+"""The zenoh bus: session configuration, key names, and the per-process inbox.
+
+Topology (DESIGN.md "The bus"): one ``clickswarm router`` listens, every other
+process opens a ``client`` session connected to it. Multicast scouting is
+always off (it sends to 224.0.0.224), endpoints are explicit, and the link lease
+is short (1 s) so a hung process is seen lost quickly.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import queue
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from pathlib import Path as FilePath
+from typing import Any
+
+import zenoh
+
+log = logging.getLogger(__name__)
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
+LEASE_MS = 1000
+
+
+@dataclass(frozen=True)
+class BusOptions:
+    """Where a process finds the bus: what every subcommand takes."""
+
+    connect: tuple[str, ...] = ()
+    listen: tuple[str, ...] = ()
+    zenoh_config: str | None = None
+    session: str = "default"
+
+    @classmethod
+    def from_args(cls, args: argparse.Namespace) -> BusOptions:
+        return cls(tuple(args.connect or ()), tuple(args.listen or ()), args.zenoh_config,
+                   args.session)
+
+
+def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
+    """The ``--connect/--listen/--zenoh-config/--session`` flags of every process."""
+    group = parser.add_argument_group("bus")
+    group.add_argument("--connect", action="append", metavar="ENDPOINT",
+                       help=f"zenoh endpoint to connect to (default {DEFAULT_ENDPOINT})")
+    group.add_argument("--listen", action="append", metavar="ENDPOINT",
+                       help="zenoh endpoint to listen on")
+    group.add_argument("--zenoh-config", metavar="FILE",
+                       help="zenoh configuration file (JSON5), applied before the flags")
+    group.add_argument("--session", default="default",
+                       help="game session name: keys live under clickswarm/<session>/")
+
+
+def make_config(options: BusOptions, mode: str = "client") -> zenoh.Config:
+    """A zenoh config with multicast scouting off and explicit endpoints."""
+    if options.zenoh_config:
+        path = FilePath(options.zenoh_config)
+        if not path.is_file():
+            raise ValueError(f"zenoh config {path}: no such file")
+        try:
+            conf = zenoh.Config.from_file(str(path))
+        except Exception as exc:  # zenoh raises its own error type
+            raise ValueError(f"zenoh config {path}: {exc}") from None
+    else:
+        conf = zenoh.Config()
+    conf.insert_json5("mode", json.dumps(mode))
+    conf.insert_json5("scouting/multicast/enabled", "false")
+    conf.insert_json5("transport/link/tx/lease", str(LEASE_MS))
+    conf.insert_json5("transport/link/tx/keep_alive", "4")
+    connect = list(options.connect)
+    if not connect and mode == "client" and not options.zenoh_config:
+        connect = [DEFAULT_ENDPOINT]
+    if connect:
+        conf.insert_json5("connect/endpoints", json.dumps(connect))
+    listen = list(options.listen)
+    if not listen and mode == "router" and not options.zenoh_config:
+        listen = [DEFAULT_ENDPOINT]
+    if listen:
+        conf.insert_json5("listen/endpoints", json.dumps(listen))
+    if mode == "client":
+        conf.insert_json5("connect/timeout_ms", "5000")
+    return conf
+
+
+def open_session(options: BusOptions, mode: str = "client") -> zenoh.Session:
+    conf = make_config(options, mode)
+    try:
+        return zenoh.open(conf)
+    except Exception as exc:
+        where = ", ".join(options.connect) or DEFAULT_ENDPOINT
+        raise ConnectionError(f"cannot open a zenoh {mode} session ({where}): {exc}") from None
+
+
+class Keys:
+    """Key expressions of one game session, all under ``clickswarm/<session>/``."""
+
+    def __init__(self, session: str = "default") -> None:
+        if not session or any(c in session for c in "/*$#?"):
+            raise ValueError(f"session name {session!r}: expected a plain word")
+        self.prefix = f"clickswarm/{session}"
+
+    def __call__(self, suffix: str) -> str:
+        return f"{self.prefix}/{suffix}"
+
+    @property
+    def all(self) -> str:
+        return f"{self.prefix}/**"
+
+    @property
+    def clock(self) -> str:
+        return self("clock")
+
+    @property
+    def event(self) -> str:
+        return self("event")
+
+    @property
+    def fleet_cmd(self) -> str:
+        return self("fleet/cmd")
+
+    def robot(self, robot: str, topic: str) -> str:
+        return self(f"robot/{robot}/{topic}")
+
+    def auction(self, topic: str) -> str:
+        return self(f"auction/{topic}")
+
+    def alive(self, role: str, ident: str = "*") -> str:
+        return self(f"alive/{role}/{ident}")
+
+    def relative(self, key: str) -> str:
+        """``clickswarm/<s>/robot/r1/pose`` -> ``robot/r1/pose``."""
+        return key[len(self.prefix) + 1:] if key.startswith(self.prefix + "/") else key
+
+
+def message_type(relative_key: str) -> type | None:
+    """The message class carried on a key (relative to the session prefix)."""
+    from swarm import messages as m
+
+    parts = relative_key.split("/")
+    if parts == ["clock"]:
+        return m.Tick
+    if parts == ["event"]:
+        return m.Event
+    if parts == ["fleet", "cmd"]:
+        return m.Command
+    if len(parts) == 3 and parts[0] == "robot":
+        return {"truth": m.Pose, "pose": m.Pose, "state": m.RobotState, "path": m.Path,
+                "cmd": m.Command, "row": m.RightOfWay}.get(parts[2])
+    if parts[:1] == ["auction"]:
+        if parts[1:] == ["announce"]:
+            return m.Announce
+        if parts[1:] == ["award"]:
+            return m.Award
+        if len(parts) == 3 and parts[1] == "bid":
+            return m.Bid
+    return None
+
+
+class Inbox:
+    """One queue for every subscription of a process, drained by its main loop.
+
+    zenoh calls subscriber callbacks on its own threads; the callbacks only put
+    ``(kind, key, payload)`` here, so all state lives in the main thread.
+    """
+
+    def __init__(self, session: zenoh.Session) -> None:
+        self.session = session
+        self.queue: queue.Queue[tuple[str, str, bytes]] = queue.Queue()
+        self._handles: list[Any] = []
+
+    def subscribe(self, key_expr: str, kind: str = "data") -> None:
+        def on_sample(sample: zenoh.Sample) -> None:
+            if sample.kind == zenoh.SampleKind.DELETE and kind == "data":
+                return
+            tag = kind if kind == "data" else f"{kind}:{sample.kind.name.lower()}"
+            self.queue.put((tag, str(sample.key_expr), sample.payload.to_bytes()))
+
+        if kind == "liveliness":
+            handle = self.session.liveliness().declare_subscriber(key_expr, on_sample,
+                                                                   history=True)
+        else:
+            handle = self.session.declare_subscriber(key_expr, on_sample)
+        self._handles.append(handle)
+
+    def get(self, timeout: float | None) -> tuple[str, str, bytes] | None:
+        try:
+            return self.queue.get(timeout=timeout)
+        except queue.Empty:
+            return None
+
+    def drain(self) -> Iterable[tuple[str, str, bytes]]:
+        while True:
+            try:
+                yield self.queue.get_nowait()
+            except queue.Empty:
+                return
+
+
+class Publishers:
+    """Publishers declared once per key and reused."""
+
+    def __init__(self, session: zenoh.Session) -> None:
+        self.session = session
+        self._pubs: dict[str, zenoh.Publisher] = {}
+
+    def put(self, key: str, payload: bytes) -> None:
+        pub = self._pubs.get(key)
+        if pub is None:
+            pub = self._pubs[key] = self.session.declare_publisher(
+                key, congestion_control=zenoh.CongestionControl.BLOCK)
+        pub.put(payload)
+
+
+def alive_ids(session: zenoh.Session, keys: Keys, role: str, timeout: float = 1.0) -> list[str]:
+    """Ids of the processes of ``role`` whose liveliness tokens are up now."""
+    ids = []
+    for reply in session.liveliness().get(keys.alive(role), timeout=timeout):
+        if reply.ok is not None:
+            ids.append(str(reply.ok.key_expr).rsplit("/", 1)[-1])
+    return sorted(ids)
+
+
+Handler = Callable[[str, bytes], None]
