@@ -148,6 +148,8 @@ def message_type(relative_key: str) -> type | None:
     if len(parts) == 3 and parts[0] == "robot":
         return {"truth": m.Pose, "pose": m.Pose, "state": m.RobotState, "path": m.Path,
                 "cmd": m.Command, "row": m.RightOfWay}.get(parts[2])
+    if parts == ["tracker", "status"]:
+        return m.TrackerStatus
     if parts[:1] == ["auction"]:
         if parts[1:] == ["announce"]:
             return m.Announce

@@ -154,7 +154,18 @@ class Event(_Message):
     detail: dict[str, Any] = {}
 
 
-Message = Tick | Pose | RobotState | Path | Command | RightOfWay | Announce | Bid | Award | Event
+class TrackerStatus(_Message):
+    """The tracker's report for tick ``seq`` (it is in the lockstep barrier)."""
+
+    seq: int
+    t_s: float
+    frames: int
+    robots_seen: list[RobotId] = []
+    rms_error_m: float | None = None
+    dropped: int = 0
+
+
+Message = Tick | Pose | RobotState | Path | Command | RightOfWay | Announce | Bid | Award | Event | TrackerStatus
 M = TypeVar("M", bound=_Message)
 
 _encoder = msgspec.json.Encoder()

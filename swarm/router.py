@@ -1,0 +1,37 @@
+"""``clickswarm router``: a zenoh router (a Python zenoh session in router mode).
+
+Every other process connects to it as a client. Multicast scouting is off; it
+listens on ``tcp/127.0.0.1:7447`` unless told otherwise (``--listen
+tcp/0.0.0.0:7447`` to serve other hosts). It runs until SIGINT or SIGTERM.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import threading
+
+from swarm import bus
+
+log = logging.getLogger(__name__)
+
+
+def main(options: bus.BusOptions, stop: threading.Event | None = None) -> int:
+    stop = stop or threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    with bus.open_session(options, mode="router") as session:
+        keys = bus.Keys(options.session)
+        token = session.liveliness().declare_token(keys.alive("router", "router"))
+        log.info("router %s listening on %s", session.zid(),
+                 ", ".join(options.listen) or bus.DEFAULT_ENDPOINT)
+        stop.wait()
+        token.undeclare()
+    return 0
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("router", help="run a zenoh router for the team")
+    bus.add_bus_arguments(p)
+    p.set_defaults(func=lambda args: main(bus.BusOptions.from_args(args)))
