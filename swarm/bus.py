@@ -150,6 +150,8 @@ def message_type(relative_key: str) -> type | None:
                 "cmd": m.Command, "row": m.RightOfWay}.get(parts[2])
     if parts == ["tracker", "status"]:
         return m.TrackerStatus
+    if len(parts) == 3 and parts[0] == "operator" and parts[2] == "status":
+        return m.OperatorStatus
     if parts[:1] == ["auction"]:
         if parts[1:] == ["announce"]:
             return m.Announce

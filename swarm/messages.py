@@ -165,7 +165,20 @@ class TrackerStatus(_Message):
     dropped: int = 0
 
 
-Message = Tick | Pose | RobotState | Path | Command | RightOfWay | Announce | Bid | Award | Event | TrackerStatus
+class OperatorStatus(_Message):
+    """A scripted operator's report for tick ``seq``, sent after its commands of that tick.
+
+    In lockstep the world waits for it (``clickswarm world --wait-for operator:ID``),
+    so scripted games are reproducible."""
+
+    operator: Name
+    seq: int
+    t_s: float
+    commands: int = 0
+    dropped: int = 0
+
+
+Message = Tick | Pose | RobotState | Path | Command | RightOfWay | Announce | Bid | Award | Event | TrackerStatus | OperatorStatus
 M = TypeVar("M", bound=_Message)
 
 _encoder = msgspec.json.Encoder()
