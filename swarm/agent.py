@@ -1,5 +1,420 @@
-"""placeholder"""
+"""``clickswarm agent --id rN``: one robot, one process.
+
+Each tick of the world clock the agent applies the operator's commands, lets
+its collision-avoidance policy decide go or pause, turns that into a drive
+command for its next waypoint, steps its drive, and publishes truth, pose,
+path (on every replan), right-of-way messages and its state, in that order;
+the state closes its part of the lockstep barrier. Between games it takes part
+in the auction of interest points. It steers by a pose estimate (sim truth or
+the tracker's poses) and never asks which drive it has.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import signal
+import threading
+from collections import Counter
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+
+from swarm import bus, policies
+from swarm.arena import GameConfig, load_game
+from swarm.auction import best_bid
+from swarm.drive import PoseEstimate, SimDrive, turn_then_drive, wrap
+from swarm.messages import (
+    Announce,
+    Award,
+    Command,
+    DropCounter,
+    Event,
+    Path,
+    Point,
+    Pose,
+    RightOfWay,
+    RobotState,
+    Tick,
+    encode,
+)
+from swarm.planner import NoPath, plan
+from swarm.policies import Decision, Neighbour, Observation
+from swarm.policies.geometry import with_obstacles
+
+log = logging.getLogger(__name__)
+
+REACHED_M = 0.01
+STALE_S = 1.0
+FAILSAFE_RANGE_M = 0.5
+START_NOISE_M = 0.02
+START_NOISE_RAD = 0.05
 
 
-def add_commands(sub):
-    pass
+@dataclass
+class _Other:
+    pose: Pose | None = None
+    state: RobotState | None = None
+    lost: bool = False
+
+
+@dataclass(frozen=True)
+class AgentOptions:
+    robot: str
+    config: str = "A"
+    robots: int | None = None
+    policy: str = "none"
+    seed: int = 0
+    pose_source: str = "sim"
+
+
+@dataclass
+class Metrics:
+    pauses: int = 0
+    pause_time_s: float = 0.0
+    by: Counter[str] = field(default_factory=Counter)
+
+
+class Agent:
+    """The robot's logic, free of the bus: messages in, messages out (``self.out``)."""
+
+    def __init__(self, options: AgentOptions, game: GameConfig, keys: bus.Keys) -> None:
+        ids = [r.id for r in game.robots]
+        if options.robot not in ids:
+            raise ValueError(f"--id {options.robot}: not a robot of game {game.name} "
+                             f"({', '.join(ids)}; --robots N adds more)")
+        self.id = options.robot
+        self.options = options
+        self.game = game
+        self.keys = keys
+        start = game.robots[ids.index(self.id)]
+        rng = np.random.default_rng([options.seed, ids.index(self.id)])
+        dx, dy = (float(v) for v in rng.uniform(-START_NOISE_M, START_NOISE_M, 2))
+        yaw = wrap(start.yaw_rad + float(rng.uniform(-START_NOISE_RAD, START_NOISE_RAD)))
+        self.drive = SimDrive(start.x_m + dx, start.y_m + dy, yaw)
+        self.estimate = PoseEstimate(self.drive.x, self.drive.y, self.drive.yaw)
+        self.tracker_pose: Pose | None = None
+        self.policy = policies.make(options.policy)
+        self.policy.reset(seed=options.seed)
+        self.policy_spec = options.policy
+        self.points: dict[str, Point] = {}
+        self.tour: list[str] = []
+        self.visited: list[str] = []
+        self.goal: str | None = None
+        self.waypoints: list[tuple[float, float]] = []
+        self.others: dict[str, _Other] = {}
+        self.inbox: list[RightOfWay] = []
+        self.commands: list[Command] = []
+        self.operator_paused = False
+        self.paused = False
+        self.metrics = Metrics()
+        self.drops = DropCounter(f"agent {self.id}")
+        self.avoid: tuple[tuple[float, float], ...] = ()
+        self.parked: frozenset[tuple[float, float]] = frozenset()
+        self.t_s = 0.0
+        self.out: list[tuple[str, object]] = []
+        self.finished = False
+
+    # ---- inputs -------------------------------------------------------------------------
+
+    def handle(self, tag: str, key: str, payload: bytes) -> None:
+        rel = self.keys.relative(key)
+        cls = bus.message_type(rel)
+        if tag != "data" or cls is None:
+            return
+        msg = self.drops.decode(cls, rel, payload)
+        if msg is None:
+            return
+        parts = rel.split("/")
+        if isinstance(msg, Tick):
+            self.on_tick(msg)
+        elif parts[0] == "robot" and parts[1] != self.id and not isinstance(msg, Command):
+            self._on_other(parts[1], msg)
+        elif isinstance(msg, Pose) and msg.robot == self.id and msg.source == "tracker":
+            self.tracker_pose = msg
+        elif isinstance(msg, Command) and (parts[0] == "fleet" or parts[1] == self.id):
+            self.commands.append(msg)
+        elif isinstance(msg, Announce):
+            self._on_announce(msg)
+        elif isinstance(msg, Award) and msg.robot == self.id and msg.point in self.points:
+            if msg.point not in self.tour:
+                self.tour.append(msg.point)
+        elif isinstance(msg, Event):
+            self._on_event(msg)
+
+    def _on_other(self, robot: str, msg: object) -> None:
+        other = self.others.setdefault(robot, _Other())
+        if isinstance(msg, Pose):
+            if msg.robot == robot and (self.options.pose_source == "sim") == (msg.source == "sim"):
+                other.pose = msg
+        elif isinstance(msg, RobotState) and msg.robot == robot:
+            other.state = msg
+        elif isinstance(msg, RightOfWay) and msg.robot == robot and msg.other == self.id:
+            self.inbox.append(msg)
+
+    def _on_announce(self, msg: Announce) -> None:
+        for p in msg.points:
+            self.points[p.id] = p
+        if self.id not in msg.robots:
+            return
+        bid = best_bid(self.id, msg.round, self._tour(), msg.points, self._path_cost)
+        if bid is not None:
+            self.out.append((self.keys.auction(f"bid/{self.id}"), bid))
+
+    def _on_event(self, msg: Event) -> None:
+        if msg.kind == "robot_lost":
+            for robot in msg.robots:
+                if robot != self.id:
+                    self.others.setdefault(robot, _Other()).lost = True
+        elif msg.kind == "game_end":
+            self.finished = True
+
+    def _tour(self) -> list[tuple[float, float]]:
+        """Where the robot is, then its unvisited points in order."""
+        here = (round(self.estimate.x_m, 3), round(self.estimate.y_m, 3))
+        return [here] + [(self.points[p].x_m, self.points[p].y_m) for p in self.tour
+                         if p not in self.visited]
+
+    @lru_cache(maxsize=4096)  # noqa: B019 - one agent per process, the cache lives with it
+    def _path_cost(self, a: tuple[float, float], b: tuple[float, float]) -> float:
+        try:
+            return plan(self.game.grid, a, b).length_m
+        except NoPath:
+            return math.inf
+
+    # ---- one tick -----------------------------------------------------------------------
+
+    def on_tick(self, tick: Tick) -> None:
+        dt = tick.dt_s if tick.seq > 0 else 0.0
+        self.t_s = tick.t_s
+        self._apply_commands()
+        self._update_goal()
+        decision = self._decide(dt)
+        go = decision.go and not self.operator_paused and self.goal is not None
+        failsafe = self.goal is not None and self._failsafe()
+        go = go and not failsafe
+        if go and decision.avoid and self._rounded(decision.avoid) != self._rounded(self.avoid):
+            self.avoid = decision.avoid
+            self._replan()
+        v = w = 0.0
+        if go and self.waypoints:
+            v, w = turn_then_drive(self.estimate, self.waypoints[0], dt or 1.0)
+        if dt > 0:
+            self.drive.apply(v, w, dt)
+            self._update_estimate(v, w, dt)
+        self._advance()
+        paused_now = self.goal is not None and not go
+        if paused_now and not self.paused:
+            cause = ("operator" if self.operator_paused else "failsafe" if failsafe
+                     else decision.reason or "policy")
+            self.metrics.pauses += 1
+            self.metrics.by[cause] += 1
+        if paused_now:
+            self.metrics.pause_time_s += dt
+        self.paused = paused_now
+        cause = ("operator" if self.operator_paused else "failsafe" if failsafe
+                 else decision.reason or "policy") if paused_now else ""
+        self._publish(tick, decision, cause)
+
+    def _apply_commands(self) -> None:
+        for cmd in self.commands:
+            if cmd.op == "pause":
+                self.operator_paused = True
+            elif cmd.op == "resume":
+                self.operator_paused = False
+            elif cmd.op == "toggle":
+                self.operator_paused = not self.operator_paused
+            elif cmd.op == "set_policy" and cmd.policy != self.policy_spec:
+                try:
+                    policy = policies.make(cmd.policy)
+                except (ValueError, OSError) as exc:
+                    self.drops.drop("cmd", f"set_policy {cmd.policy!r}: {exc}")
+                    continue
+                policy.reset(seed=self.options.seed)
+                old, self.policy, self.policy_spec = self.policy_spec, policy, cmd.policy
+                self.out.append((self.keys.event, Event(
+                    kind="policy_changed", t_s=self.t_s, robots=[self.id],
+                    detail={"from": old, "to": cmd.policy, "issued_by": cmd.issued_by})))
+        self.commands.clear()
+
+    def _update_goal(self) -> None:
+        parked = frozenset((round(o.pose.x_m, 2), round(o.pose.y_m, 2))
+                           for o in self.others.values() if o.pose is not None
+                           and (o.lost or (o.state is not None and o.state.mode == "done")))
+        if self.goal is None:
+            todo = [p for p in self.tour if p not in self.visited]
+            if todo:
+                self.goal = todo[0]
+                self.avoid = ()
+                self.parked = parked
+                self._replan()
+        elif parked != self.parked:
+            self.parked = parked
+            self._replan()
+
+    def _replan(self) -> None:
+        assert self.goal is not None
+        goal = self.points[self.goal]
+        start = (self.estimate.x_m, self.estimate.y_m)
+        obstacles = [c for c in (*self.parked, *self.avoid)
+                     if math.hypot(c[0] - goal.x_m, c[1] - goal.y_m) > 0.2]
+        try:
+            route = plan(with_obstacles(self.game.grid, obstacles), start, (goal.x_m, goal.y_m))
+        except NoPath:
+            try:
+                route = plan(self.game.grid, start, (goal.x_m, goal.y_m))
+            except NoPath:
+                log.warning("%s: no path to %s", self.id, self.goal)
+                return
+        self.waypoints = list(route.waypoints)
+        self.out.append((self.keys.robot(self.id, "path"), Path(
+            robot=self.id, t_s=self.t_s, goal=self.goal,
+            waypoints=[(round(x, 4), round(y, 4)) for x, y in self.waypoints])))
+
+    def _neighbours(self) -> dict[str, Neighbour]:
+        result = {}
+        for robot, o in self.others.items():
+            if o.pose is None:
+                continue
+            s = o.state
+            mode = "lost" if o.lost else s.mode if s is not None else "moving"
+            wp = (s.wp_x_m, s.wp_y_m) if s is not None and s.goal else None
+            result[robot] = Neighbour(robot, o.pose.x_m, o.pose.y_m, o.pose.vx_mps, o.pose.vy_mps,
+                                      self.t_s - o.pose.t_s, mode,
+                                      s.paused_by if s is not None else "", wp)
+        return result
+
+    def _decide(self, dt: float) -> Decision:
+        goal = self.points[self.goal] if self.goal else None
+        obs = Observation(
+            robot=self.id, t_s=self.t_s, dt_s=dt, x_m=self.estimate.x_m, y_m=self.estimate.y_m,
+            yaw_rad=self.estimate.yaw_rad, vx_mps=self.drive.vx, vy_mps=self.drive.vy,
+            waypoint=self.waypoints[0] if self.waypoints and goal else None,
+            goal=(goal.x_m, goal.y_m) if goal else None, remaining_m=self._remaining(),
+            others=self._neighbours(), inbox=tuple(self.inbox), grid=self.game.grid,
+            paused=self.paused)
+        self.inbox.clear()
+        decision = self.policy.decide(obs)
+        for msg in decision.send:
+            self.out.append((self.keys.robot(self.id, "row"), msg))
+        return decision
+
+    def _failsafe(self) -> bool:
+        """A nearby robot whose pose has gone stale: stop until it is seen again."""
+        for o in self.others.values():
+            if o.pose is None or o.lost:
+                continue
+            near = math.hypot(o.pose.x_m - self.estimate.x_m,
+                              o.pose.y_m - self.estimate.y_m) < FAILSAFE_RANGE_M
+            if near and self.t_s - o.pose.t_s > STALE_S:
+                return True
+        return False
+
+    def _update_estimate(self, v: float, w: float, dt: float) -> None:
+        if self.options.pose_source == "sim":
+            self.estimate = PoseEstimate(self.drive.x, self.drive.y, self.drive.yaw)
+            return
+        tp = self.tracker_pose
+        if tp is not None and self.t_s - tp.t_s <= STALE_S:
+            base = PoseEstimate(tp.x_m, tp.y_m, tp.yaw_rad)
+            # the tracker's pose is one tick old: propagate it by this tick's command
+            self.estimate = PoseEstimate(base.x_m + v * dt * math.cos(base.yaw_rad),
+                                         base.y_m + v * dt * math.sin(base.yaw_rad),
+                                         wrap(base.yaw_rad + w * dt))
+        else:
+            e = self.estimate
+            self.estimate = PoseEstimate(e.x_m + v * dt * math.cos(e.yaw_rad),
+                                         e.y_m + v * dt * math.sin(e.yaw_rad),
+                                         wrap(e.yaw_rad + w * dt))
+
+    def _advance(self) -> None:
+        while self.waypoints and math.hypot(self.waypoints[0][0] - self.estimate.x_m,
+                                            self.waypoints[0][1] - self.estimate.y_m) < REACHED_M:
+            self.waypoints.pop(0)
+        if self.goal is not None and not self.waypoints:
+            self.visited.append(self.goal)
+            self.out.append((self.keys.event, Event(kind="goal_reached", t_s=self.t_s,
+                                                    robots=[self.id],
+                                                    detail={"point": self.goal})))
+            self.goal = None
+            self.avoid = ()
+            self._update_goal()
+
+    def _remaining(self) -> float:
+        if not self.waypoints:
+            return 0.0
+        pts = [(self.estimate.x_m, self.estimate.y_m), *self.waypoints]
+        return sum(math.hypot(b[0] - a[0], b[1] - a[1]) for a, b in zip(pts, pts[1:]))
+
+    @staticmethod
+    def _rounded(points: tuple[tuple[float, float], ...]) -> set[tuple[float, float]]:
+        return {(round(x, 2), round(y, 2)) for x, y in points}
+
+    def _publish(self, tick: Tick, decision: Decision, cause: str) -> None:
+        x, y, yaw, vx, vy = self.drive.truth()
+        truth = Pose(robot=self.id, seq=tick.seq, t_s=tick.t_s, x_m=x, y_m=y, yaw_rad=yaw,
+                     vx_mps=vx, vy_mps=vy, source="sim")
+        self.out.append((self.keys.robot(self.id, "truth"), truth))
+        if self.options.pose_source == "sim":
+            self.out.append((self.keys.robot(self.id, "pose"), truth))
+        wp = self.waypoints[0] if self.waypoints else (x, y)
+        mode = ("paused" if self.paused else "moving") if self.goal else \
+            ("done" if self.tour else "idle")
+        self.out.append((self.keys.robot(self.id, "state"), RobotState(
+            robot=self.id, seq=tick.seq, t_s=tick.t_s, mode=mode,  # type: ignore[arg-type]
+            paused_by=cause, policy=self.policy_spec, goal=self.goal or "",  # type: ignore[arg-type]
+            remaining_m=round(self._remaining(), 4), wp_x_m=wp[0], wp_y_m=wp[1],
+            pauses=self.metrics.pauses, pause_time_s=round(self.metrics.pause_time_s, 6),
+            path_length_m=round(self.drive.travelled_m, 6), visited=list(self.visited),
+            dropped=self.drops.total, pauses_by=dict(self.metrics.by))))
+
+
+def main(options: AgentOptions, bus_options: bus.BusOptions,
+         stop: threading.Event | None = None) -> int:
+    game = load_game(options.config)
+    if options.robots is not None:
+        game = game.with_robots(options.robots)
+    keys = bus.Keys(bus_options.session)
+    agent = Agent(options, game, keys)
+    stop = stop or threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    with bus.open_session(bus_options) as session:
+        inbox = bus.Inbox(session)
+        pubs = bus.Publishers(session)
+        for key in (keys.clock, keys.robot("*", "pose"), keys.robot("*", "state"),
+                    keys.robot("*", "row"), keys.robot(agent.id, "cmd"), keys.fleet_cmd,
+                    keys.auction("announce"), keys.auction("award"), keys.event):
+            inbox.subscribe(key)
+        token = session.liveliness().declare_token(keys.alive("agent", agent.id))
+        log.info("agent %s up (policy %s)", agent.id, options.policy)
+        while not stop.is_set() and not agent.finished:
+            item = inbox.get(timeout=0.2)
+            if item is None:
+                continue
+            agent.handle(*item)
+            for key, msg in agent.out:
+                pubs.put(key, encode(msg))  # type: ignore[arg-type]
+            agent.out.clear()
+        token.undeclare()
+    if agent.drops.total:
+        log.warning("agent %s dropped %d malformed messages: %s", agent.id, agent.drops.total,
+                    dict(agent.drops.by_key))
+    return 0
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("agent", help="run one robot (sim drive) in a game")
+    p.add_argument("--id", required=True, help="robot id, e.g. r1")
+    p.add_argument("--config", default="A", help="game configuration: name or TOML file")
+    p.add_argument("--robots", type=int, help="number of robots (default: the configuration's)")
+    p.add_argument("--policy", default="none", help="collision-avoidance policy spec")
+    p.add_argument("--seed", type=int, default=0, help="seed for the start-pose noise")
+    p.add_argument("--pose-source", choices=["sim", "tracker"], default="sim",
+                   help="steer by sim truth or by the tracker's poses")
+    bus.add_bus_arguments(p)
+    p.set_defaults(func=lambda a: main(
+        AgentOptions(a.id, a.config, a.robots, a.policy, a.seed, a.pose_source),
+        bus.BusOptions.from_args(a)))

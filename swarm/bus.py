@@ -178,7 +178,8 @@ class Inbox:
         def on_sample(sample: zenoh.Sample) -> None:
             if sample.kind == zenoh.SampleKind.DELETE and kind == "data":
                 return
-            tag = kind if kind == "data" else f"{kind}:{sample.kind.name.lower()}"
+            put = sample.kind == zenoh.SampleKind.PUT
+            tag = kind if kind == "data" else f"{kind}:{'put' if put else 'delete'}"
             self.queue.put((tag, str(sample.key_expr), sample.payload.to_bytes()))
 
         if kind == "liveliness":

@@ -19,6 +19,11 @@ COMMAND_MODULES = [
     "swarm.agent",
     "swarm.launch",
     "swarm.tools",
+    "swarm_operator.cli",
+    "swarm.recorder",
+    "miner.cli",
+    "deploy.cli",
+    "tracker.node",
 ]
 
 

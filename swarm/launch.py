@@ -1,5 +1,199 @@
-"""placeholder"""
+"""``clickswarm play``: start a whole game as separate processes, like ``ros2 launch``.
+
+It starts a router on a free loopback port, the world, one agent process per
+robot (and, on request, the tracker, an operator and the recorder), each with
+the ``spawn`` start method, logs one line per process it starts, waits for the
+world to end the game, prints the summary and stops every child by its pid: on
+the game's end, on Ctrl-C, and when any child crashes. Children also die with
+the launcher (``PR_SET_PDEATHSIG``), so none is left behind even if it is killed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ctypes
+import json
+import logging
+import multiprocessing as mp
+import signal
+import socket
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from swarm import policies
+from swarm.arena import load_game
+
+log = logging.getLogger(__name__)
+
+PR_SET_PDEATHSIG = 1
 
 
-def add_commands(sub):
-    pass
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def wait_port(port: int, timeout_s: float = 15.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        with socket.socket() as s:
+            if s.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.02)
+    raise TimeoutError(f"the router did not listen on 127.0.0.1:{port} within {timeout_s} s")
+
+
+def _child(argv: list[str]) -> None:
+    """Entry point of every child: die with the parent, then run the CLI."""
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except OSError:
+        pass
+    from swarm import cli
+
+    sys.exit(cli.main(argv))
+
+
+@dataclass
+class Children:
+    """The processes of one game, started with ``spawn`` and stopped by pid."""
+
+    procs: list[tuple[str, str, Any]] = field(default_factory=list)
+
+    def start(self, role: str, ident: str, argv: list[str]) -> Any:
+        proc = mp.get_context("spawn").Process(target=_child, args=(argv,),
+                                               name=f"{role}-{ident}", daemon=False)
+        proc.start()
+        self.procs.append((role, ident, proc))
+        print(f"clickswarm: started {role} {ident} pid {proc.pid}", file=sys.stderr, flush=True)
+        return proc
+
+    def crashed(self) -> tuple[str, str, int] | None:
+        for role, ident, proc in self.procs:
+            if proc.exitcode not in (None, 0):
+                return role, ident, proc.exitcode
+        return None
+
+    def stop(self, timeout_s: float = 3.0) -> None:
+        routers = [p for p in self.procs if p[0] == "router"]
+        for group in ([p for p in self.procs if p[0] != "router"], routers):
+            for _, _, proc in group:
+                if proc.is_alive():
+                    proc.terminate()
+            deadline = time.monotonic() + timeout_s
+            for _, _, proc in group:
+                proc.join(max(0.0, deadline - time.monotonic()))
+                if proc.is_alive():
+                    proc.kill()
+                    proc.join(1.0)
+
+
+@dataclass(frozen=True)
+class PlayOptions:
+    config: str = "A"
+    robots: int | None = None
+    policy: str = "none"
+    seed: int = 0
+    mode: str = "lockstep"
+    max_sim_time_s: float = 600.0
+    dt_s: float = 0.1
+    session: str = "default"
+    extra_world: tuple[str, ...] = ()
+
+
+def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
+    """Run one game; return its summary (with each robot's pid)."""
+    game = load_game(o.config)
+    if o.robots is not None:
+        game = game.with_robots(o.robots)
+    ids = [r.id for r in game.robots]
+    team = policies.parse_team(o.policy, ids)
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    common = ["--session", o.session]
+    flags = ["-v"] * verbose
+    children = Children()
+    previous = signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
+    try:
+        with tempfile.TemporaryDirectory(prefix="clickswarm-") as tmp:
+            summary_file = Path(tmp) / "summary.json"
+            children.start("router", "router", [*flags, "router", "--listen", endpoint, *common])
+            wait_port(port)
+            connect = ["--connect", endpoint, *common]
+            game_args = ["--config", o.config] + (["--robots", str(o.robots)] if o.robots else [])
+            world = children.start("world", "world", [
+                *flags, "world", *game_args, "--mode", o.mode, "--seed", str(o.seed),
+                "--dt", str(o.dt_s), "--max-sim-time", str(o.max_sim_time_s),
+                "--summary", str(summary_file), *o.extra_world, *connect])
+            pids = {}
+            for robot in ids:
+                pids[robot] = children.start("agent", robot, [
+                    *flags, "agent", "--id", robot, *game_args, "--policy", team[robot],
+                    "--seed", str(o.seed), *connect]).pid
+            while world.exitcode is None:
+                crash = children.crashed()
+                if crash is not None:
+                    raise RuntimeError(f"{crash[0]} {crash[1]} exited with status {crash[2]}")
+                world.join(0.05)
+            if world.exitcode != 0 or not summary_file.exists():
+                raise RuntimeError(f"world exited with status {world.exitcode}")
+            summary = json.loads(summary_file.read_text())
+    finally:
+        children.stop()
+        signal.signal(signal.SIGTERM, previous)
+    for robot, pid in pids.items():
+        summary["robots"][robot] = {"pid": pid, **summary["robots"][robot]}
+    return summary
+
+
+def format_summary(s: dict[str, Any]) -> str:
+    lines = [f"game {s['config']} seed {s['seed']} ({s['mode']}): mission "
+             f"{'complete' if s['mission_complete'] else 'NOT complete'} in {s['sim_time_s']} "
+             f"sim s, {s['wall_time_s']} wall s (x{s['realtime_factor']}); collisions "
+             f"{s['collisions']}; closest pair {s['min_pair_distance_m']} m",
+             f"{'robot':6} {'pid':>7} {'policy':14} {'visited':24} {'pauses':>6} "
+             f"{'paused s':>8} {'path m':>7}"]
+    for r, v in s["robots"].items():
+        lines.append(f"{r:6} {v.get('pid', ''):>7} {v['policy']:14} "
+                     f"{','.join(v['visited']) or '-':24} {v['pauses']:>6} "
+                     f"{v['pause_time_s']:>8.1f} {v['path_length_m']:>7.2f}")
+    return "\n".join(lines)
+
+
+def _play_command(args: argparse.Namespace) -> int:
+    options = PlayOptions(args.config, args.robots, args.policy, args.seed, args.mode,
+                          args.max_sim_time, args.dt, args.session)
+    try:
+        summary = play(options, args.verbose)
+    except KeyboardInterrupt:
+        print("clickswarm play: interrupted; every process stopped", file=sys.stderr)
+        return 130
+    except (RuntimeError, TimeoutError) as exc:
+        print(f"clickswarm play: error: {exc}; every process stopped", file=sys.stderr)
+        return 1
+    print(format_summary(summary))
+    if args.json:
+        print(json.dumps(summary))
+    return 0
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("play", help="run one game: router, world and one process per robot")
+    p.add_argument("--config", default="A", help="game configuration: A, C, D, intersect, "
+                   "close, or a TOML file")
+    p.add_argument("--robots", type=int, help="number of robots (default: the configuration's)")
+    p.add_argument("--policy", default="none",
+                   help="policy for all robots (none, fixed, ttc, mined:FILE) or "
+                   "r1=fixed,r2=ttc,... (others none)")
+    p.add_argument("--seed", type=int, default=1, help="seed for start-pose noise")
+    p.add_argument("--mode", default="lockstep", choices=["lockstep", "realtime"])
+    p.add_argument("--max-sim-time", type=float, default=600.0, help="end the game at S sim s")
+    p.add_argument("--dt", type=float, default=0.1, help="tick length in sim seconds")
+    p.add_argument("--session", default="default", help="session name on the bus")
+    p.add_argument("--json", action="store_true", help="end with the summary as one JSON line")
+    p.set_defaults(func=_play_command)

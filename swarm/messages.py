@@ -76,6 +76,7 @@ class RobotState(_Message):
     path_length_m: float = 0.0
     visited: list[Name] = []
     dropped: int = 0
+    pauses_by: dict[Name, int] = {}
 
 
 class Path(_Message):

@@ -1,5 +1,364 @@
-"""placeholder"""
+"""``clickswarm world``: the clock, the auctioneer and the referee of one game.
+
+Clock: in ``lockstep`` Tick k goes out only after every live agent (and every
+process named by ``--wait-for``: the tracker, scripted operators) has reported
+tick k-1, so a game runs as fast as the processes allow and is reproducible for
+a seed; in ``realtime`` it ticks at wall rate and nobody waits.
+Auctioneer: before the first tick, the sequential single-item auction of the
+interest points (``swarm.auction``); a lost robot's unvisited points are
+auctioned again. Referee: collisions from truth poses (centres closer than two
+radii, counted once per contact), goal reached, mission complete. At the end it
+publishes a ``game_end`` Event whose detail is the game summary.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import signal
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path as FilePath
+from typing import Any
+
+from swarm import bus
+from swarm.arena import ROBOT_RADIUS_M, GameConfig, load_game
+from swarm.auction import robot_order, winner
+from swarm.messages import (
+    Announce,
+    Award,
+    Bid,
+    DropCounter,
+    Event,
+    OperatorStatus,
+    Point,
+    Pose,
+    RobotState,
+    Tick,
+    TrackerStatus,
+    encode,
+)
+
+log = logging.getLogger(__name__)
+
+COLLISION_M = 2 * ROBOT_RADIUS_M
+STARTUP_TIMEOUT_S = 60.0
+BARRIER_TIMEOUT_S = 5.0
+BID_TIMEOUT_S = 10.0
 
 
-def add_commands(sub):
-    pass
+@dataclass(frozen=True)
+class WorldOptions:
+    config: str = "A"
+    robots: int | None = None
+    mode: str = "lockstep"
+    dt_s: float = 0.1
+    max_sim_time_s: float = 600.0
+    seed: int = 0
+    wait_for: tuple[str, ...] = ()  # "tracker", "operator:ID"
+    summary: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("lockstep", "realtime"):
+            raise ValueError(f"--mode {self.mode}: expected lockstep or realtime")
+        if not (0.0 < self.dt_s <= 1.0):
+            raise ValueError(f"--dt {self.dt_s}: expected 0 < dt <= 1 s")
+        if not self.max_sim_time_s > 0:
+            raise ValueError(f"--max-sim-time {self.max_sim_time_s}: expected > 0")
+        for w in self.wait_for:
+            if w != "tracker" and not (w.startswith("operator:") and len(w) > 9):
+                raise ValueError(f"--wait-for {w}: expected tracker or operator:ID")
+
+
+@dataclass
+class _Robot:
+    alive: bool = False
+    lost: bool = False
+    state: RobotState | None = None
+    truth: Pose | None = None
+    assigned: list[str] = field(default_factory=list)
+
+
+class World:
+    def __init__(self, options: WorldOptions, game: GameConfig, keys: bus.Keys,
+                 publish: Callable[[str, Any], None], inbox: bus.Inbox) -> None:
+        self.options = options
+        self.game = game
+        self.keys = keys
+        self.publish = publish
+        self.inbox = inbox
+        self.robots = {r.id: _Robot() for r in game.robots}
+        self.points = {p.id: p for p in game.points}
+        self.drops = DropCounter("world")
+        self.bids: dict[str, Bid] = {}
+        self.acks: dict[str, int] = {}  # "tracker" / "operator:ID" -> last seq reported
+        self.alive_others: set[str] = set()
+        self.t_s = 0.0
+        self.seq = 0
+        self.collisions = 0
+        self.in_contact: set[tuple[str, str]] = set()
+        self.min_pair_m = math.inf
+        self.tracker: TrackerStatus | None = None
+        self.operators: dict[str, OperatorStatus] = {}
+        self.stop = threading.Event()
+        self.round = 0
+
+    # ---- inputs -------------------------------------------------------------------------
+
+    def handle(self, tag: str, key: str, payload: bytes) -> None:
+        rel = self.keys.relative(key)
+        if tag.startswith("liveliness"):
+            self._on_liveliness(tag.endswith("put"), rel.split("/"))
+            return
+        cls = bus.message_type(rel)
+        if cls is None:
+            return
+        msg = self.drops.decode(cls, rel, payload)
+        if msg is None:
+            return
+        parts = rel.split("/")
+        if isinstance(msg, RobotState) and parts[1] == msg.robot in self.robots:
+            self.robots[msg.robot].state = msg
+        elif isinstance(msg, Pose) and parts[2] == "truth" and parts[1] == msg.robot \
+                and msg.robot in self.robots:
+            self.robots[msg.robot].truth = msg
+        elif isinstance(msg, Bid) and parts[2] == msg.robot:
+            self.bids[msg.robot] = msg
+        elif isinstance(msg, TrackerStatus):
+            self.tracker = msg
+            self.acks["tracker"] = msg.seq
+        elif isinstance(msg, OperatorStatus) and parts[1] == msg.operator:
+            self.operators[msg.operator] = msg
+            self.acks[f"operator:{msg.operator}"] = msg.seq
+
+    def _on_liveliness(self, up: bool, parts: list[str]) -> None:
+        if len(parts) != 3 or parts[0] != "alive":
+            return
+        role, ident = parts[1], parts[2]
+        if role == "agent" and ident in self.robots:
+            robot = self.robots[ident]
+            if up and not robot.lost:
+                robot.alive = True
+            elif not up and robot.alive:
+                self._lose(ident, "liveliness token gone")
+        elif role in ("tracker", "operator"):
+            name = "tracker" if role == "tracker" else f"operator:{ident}"
+            (self.alive_others.add if up else self.alive_others.discard)(name)
+
+    def pump(self, until: Callable[[], bool], timeout_s: float) -> bool:
+        """Handle messages until ``until()`` holds (True) or the timeout passes (False)."""
+        deadline = time.monotonic() + timeout_s
+        while not until():
+            left = deadline - time.monotonic()
+            if left <= 0 or self.stop.is_set():
+                return until()
+            item = self.inbox.get(timeout=min(left, 0.1))
+            if item is not None:
+                self.handle(*item)
+        return True
+
+    # ---- the game -----------------------------------------------------------------------
+
+    def live(self) -> list[str]:
+        return sorted((r for r, s in self.robots.items() if s.alive and not s.lost),
+                      key=robot_order)
+
+    def _lose(self, robot: str, why: str) -> None:
+        state = self.robots[robot]
+        if state.lost:
+            return
+        state.lost, state.alive = True, False
+        log.warning("robot %s lost at t=%.1f s (%s)", robot, self.t_s, why)
+        self.publish(self.keys.event, Event(kind="robot_lost", t_s=self.t_s, robots=[robot],
+                                            detail={"reason": why}))
+        todo = [p for p in state.assigned if p not in self.visited()]
+        state.assigned = [p for p in state.assigned if p not in todo]
+        if todo:
+            self.auction([self.points[p] for p in todo])
+
+    def visited(self) -> set[str]:
+        return {p for r in self.robots.values() if r.state is not None for p in r.state.visited}
+
+    def auction(self, points: list[Any]) -> None:
+        """Sequential single-item auction of ``points`` among the live robots."""
+        pts = [Point(id=p.id, x_m=p.x_m, y_m=p.y_m) for p in points]
+        round_ = self.round
+        while pts and self.live():
+            round_ += 1
+            bidders = self.live()
+            self.bids.clear()
+            self.publish(self.keys.auction("announce"),
+                         Announce(round=round_, points=pts, robots=bidders))
+            self.pump(lambda: all(r in self.bids or self.robots[r].lost for r in bidders),
+                      BID_TIMEOUT_S)
+            award = winner(round_, self.bids.values())
+            if award is None:
+                log.warning("auction round %d: no bids for %s", round_, [p.id for p in pts])
+                break
+            self.publish(self.keys.auction("award"), award)
+            self.robots[award.robot].assigned.append(award.point)
+            pts = [p for p in pts if p.id != award.point]
+        self.round = round_
+
+    def allocate(self) -> None:
+        everything = [Point(id=p.id, x_m=p.x_m, y_m=p.y_m) for p in self.game.points]
+        self.publish(self.keys.auction("announce"), Announce(round=0, points=everything,
+                                                             robots=[]))
+        for p in self.game.points:
+            if p.robot is not None:
+                self.publish(self.keys.auction("award"),
+                             Award(round=0, point=p.id, robot=p.robot, cost_m=0.0))
+                self.robots[p.robot].assigned.append(p.id)
+        self.auction([p for p in self.game.points if p.robot is None])
+
+    def reported(self, seq: int) -> bool:
+        robots_done = all(s.lost or (s.state is not None and s.state.seq >= seq)
+                          for s in self.robots.values())
+        others_done = all(self.acks.get(w, -1) >= seq for w in self.options.wait_for
+                          if w in self.alive_others)
+        return robots_done and others_done
+
+    def referee(self) -> None:
+        truths = [(r, s.truth) for r, s in sorted(self.robots.items()) if s.truth is not None]
+        for i, (a, pa) in enumerate(truths):
+            for b, pb in truths[i + 1:]:
+                d = math.hypot(pa.x_m - pb.x_m, pa.y_m - pb.y_m)
+                self.min_pair_m = min(self.min_pair_m, d)
+                pair = (a, b)
+                if d < COLLISION_M and pair not in self.in_contact:
+                    self.in_contact.add(pair)
+                    self.collisions += 1
+                    self.publish(self.keys.event, Event(
+                        kind="collision", t_s=self.t_s, robots=[a, b],
+                        detail={"distance_m": round(d, 4), "x_m": round((pa.x_m + pb.x_m) / 2, 3),
+                                "y_m": round((pa.y_m + pb.y_m) / 2, 3)}))
+                elif d >= COLLISION_M:
+                    self.in_contact.discard(pair)
+
+    def mission_complete(self) -> bool:
+        return set(self.points) <= self.visited()
+
+    def run(self) -> dict[str, Any]:
+        o = self.options
+        expected = len(self.robots)
+        if not self.pump(lambda: len(self.live()) == expected and
+                         all(w in self.alive_others for w in o.wait_for), STARTUP_TIMEOUT_S):
+            missing = [r for r in self.robots if r not in self.live()] + \
+                [w for w in o.wait_for if w not in self.alive_others]
+            raise TimeoutError(f"waited {STARTUP_TIMEOUT_S:.0f} s for {', '.join(missing)} "
+                               f"to join the game")
+        self.allocate()
+        started = time.monotonic()
+        complete = False
+        while not self.stop.is_set():
+            self.t_s = round(self.seq * o.dt_s, 9)
+            self.publish(self.keys.clock, Tick(seq=self.seq, t_s=self.t_s, dt_s=o.dt_s,
+                                               mode=o.mode))  # type: ignore[arg-type]
+            if o.mode == "lockstep":
+                if not self.pump(lambda: self.reported(self.seq), BARRIER_TIMEOUT_S):
+                    for r, s in self.robots.items():
+                        if not s.lost and (s.state is None or s.state.seq < self.seq):
+                            self._lose(r, f"no state for tick {self.seq} in "
+                                          f"{BARRIER_TIMEOUT_S:.0f} s")
+            else:
+                due = started + (self.seq + 1) * o.dt_s
+                self.pump(lambda: False, max(0.0, due - time.monotonic()))
+            self.referee()
+            if self.mission_complete():
+                complete = True
+                self.publish(self.keys.event, Event(kind="mission_complete", t_s=self.t_s))
+                break
+            if self.t_s >= o.max_sim_time_s or not self.live():
+                break
+            self.seq += 1
+        wall = time.monotonic() - started
+        summary = self.summary(complete, wall)
+        self.publish(self.keys.event, Event(kind="game_end", t_s=self.t_s, detail=summary))
+        return summary
+
+    def summary(self, complete: bool, wall_s: float) -> dict[str, Any]:
+        robots = {}
+        for r in sorted(self.robots, key=robot_order):
+            s = self.robots[r].state
+            robots[r] = {
+                "policy": s.policy if s else "",
+                "visited": list(s.visited) if s else [],
+                "pauses": s.pauses if s else 0,
+                "pause_time_s": round(s.pause_time_s, 3) if s else 0.0,
+                "average_pause_s": round(s.pause_time_s / s.pauses, 3) if s and s.pauses else 0.0,
+                "pauses_by": dict(sorted(s.pauses_by.items())) if s else {},
+                "path_length_m": round(s.path_length_m, 3) if s else 0.0,
+                "lost": self.robots[r].lost,
+                "dropped": s.dropped if s else 0,
+            }
+        summary: dict[str, Any] = {
+            "config": self.game.name, "seed": self.options.seed, "mode": self.options.mode,
+            "mission_complete": complete, "sim_time_s": round(self.t_s, 3),
+            "wall_time_s": round(wall_s, 3),
+            "realtime_factor": round(self.t_s / wall_s, 2) if wall_s > 0 else None,
+            "collisions": self.collisions,
+            "min_pair_distance_m": round(self.min_pair_m, 4) if self.min_pair_m < math.inf
+            else None,
+            "robots": robots,
+            "dropped": {"world": self.drops.total},
+        }
+        if self.tracker is not None:
+            summary["tracker"] = {"frames": self.tracker.frames,
+                                  "rms_error_m": self.tracker.rms_error_m,
+                                  "dropped": self.tracker.dropped}
+        for name, status in sorted(self.operators.items()):
+            summary.setdefault("operators", {})[name] = {"commands": status.commands,
+                                                         "dropped": status.dropped}
+        return summary
+
+
+def main(options: WorldOptions, bus_options: bus.BusOptions,
+         stop: threading.Event | None = None) -> int:
+    game = load_game(options.config)
+    if options.robots is not None:
+        game = game.with_robots(options.robots)
+    keys = bus.Keys(bus_options.session)
+    with bus.open_session(bus_options) as session:
+        inbox = bus.Inbox(session)
+        pubs = bus.Publishers(session)
+        world = World(options, game, keys, lambda k, m: pubs.put(k, encode(m)), inbox)
+        if stop is not None:
+            world.stop = stop
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: world.stop.set())
+        for key in (keys.robot("*", "state"), keys.robot("*", "truth"), keys.auction("bid/*"),
+                    keys("tracker/status"), keys("operator/*/status")):
+            inbox.subscribe(key)
+        inbox.subscribe(keys("alive/**"), kind="liveliness")
+        token = session.liveliness().declare_token(keys.alive("world", "world"))
+        summary = world.run()
+        if options.summary:
+            FilePath(options.summary).write_text(json.dumps(summary) + "\n")
+        time.sleep(0.2)  # let game_end reach everyone before the session closes
+        token.undeclare()
+    if world.drops.total:
+        log.warning("world dropped %d malformed messages: %s", world.drops.total,
+                    dict(world.drops.by_key))
+    return 0
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("world", help="run the clock, auctioneer and referee of a game")
+    p.add_argument("--config", default="A", help="game configuration: name or TOML file")
+    p.add_argument("--robots", type=int, help="number of robots (default: the configuration's)")
+    p.add_argument("--mode", default="lockstep", choices=["lockstep", "realtime"])
+    p.add_argument("--dt", type=float, default=0.1, help="tick length in sim seconds")
+    p.add_argument("--max-sim-time", type=float, default=600.0, help="end the game at S sim s")
+    p.add_argument("--seed", type=int, default=0, help="recorded in the summary")
+    p.add_argument("--wait-for", action="append", default=[], metavar="tracker|operator:ID",
+                   help="also wait for this process each tick in lockstep")
+    p.add_argument("--summary", metavar="FILE", help="write the game summary JSON here")
+    bus.add_bus_arguments(p)
+    p.set_defaults(func=lambda a: main(
+        WorldOptions(a.config, a.robots, a.mode, a.dt, a.max_sim_time, a.seed,
+                     tuple(a.wait_for), a.summary), bus.BusOptions.from_args(a)))
+

@@ -1,0 +1,65 @@
+"""``mined:FILE``: the decision tree mined from an operator's clicks (sections 3.3, 4).
+
+Every tick the tree is evaluated on the robot's state vector against each other
+robot (``swarm.features``). What a predicted click does is an option of the
+spec, ``mined:FILE`` or ``mined:FILE@MODE``:
+
+- ``hold`` (default): paused while the tree predicts a click for any neighbour;
+- ``toggle``: as a human click, a predicted click pauses a moving robot and
+  resumes a paused one.
+
+Either way a state is kept at least ``DWELL_S`` against chattering, and a pause
+never lasts more than ``MAX_PAUSE_S`` (then the robot goes for ``DWELL_S``), so
+two robots cannot hold each other forever.
+"""
+
+from __future__ import annotations
+
+from swarm.features import state_vector
+from swarm.policies import Decision, Observation, register
+
+DWELL_S = 1.0
+MAX_PAUSE_S = 10.0
+MODES = ("hold", "toggle")
+
+
+class MinedPolicy:
+    def __init__(self, spec: str) -> None:
+        from deploy.tree import MinedTree
+
+        path, _, mode = spec.partition("@")
+        mode = mode or "hold"
+        if mode not in MODES:
+            raise ValueError(f"policy mined:{spec}: mode {mode!r}; expected one of {MODES}")
+        self.name = f"mined:{spec}"
+        self.tree = MinedTree.load(path)
+        self.mode = mode
+        self.reset()
+
+    def reset(self, *, seed: int | None = None) -> None:
+        self.paused = False
+        self.since_s = -DWELL_S
+
+    def _clicks(self, obs: Observation) -> bool:
+        return any(self.tree.predict(state_vector(obs.x_m, obs.y_m, obs.vx_mps, obs.vy_mps,
+                                                  obs.waypoint, n.x_m, n.y_m))
+                   for n in obs.others.values() if n.mode != "lost")
+
+    def decide(self, obs: Observation) -> Decision:
+        if obs.waypoint is None:
+            self.paused = False
+            return Decision(True)
+        held = obs.t_s - self.since_s
+        if self.paused and held >= MAX_PAUSE_S:
+            self.paused, self.since_s = False, obs.t_s
+        elif held >= DWELL_S:
+            click = self._clicks(obs)
+            want = (not self.paused) if (self.mode == "toggle" and click) else \
+                self.paused if self.mode == "toggle" else click
+            if want != self.paused:
+                self.paused, self.since_s = want, obs.t_s
+        return Decision(not self.paused, "policy")
+
+
+register("mined", MinedPolicy, takes_argument=True,
+         help="the mined decision tree: mined:FILE or mined:FILE@toggle")

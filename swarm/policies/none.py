@@ -1,0 +1,18 @@
+"""``none``: always go. Robots avoid walls (their planner) but not each other."""
+
+from __future__ import annotations
+
+from swarm.policies import GO, Decision, Observation, register
+
+
+class NoPolicy:
+    name = "none"
+
+    def decide(self, obs: Observation) -> Decision:
+        return GO
+
+    def reset(self, *, seed: int | None = None) -> None:
+        pass
+
+
+register("none", lambda _arg: NoPolicy(), help="always go")

@@ -1,0 +1,478 @@
+"""``clickswarm record``, ``inspect`` and ``replay``: the session in a rerun .rrd file.
+
+The recorder subscribes to ``clickswarm/<session>/**`` and to liveliness, and
+writes one .rrd per game (DESIGN.md "Recording"):
+
+- lossless: every valid bus payload, verbatim, as the text component
+  ``payload`` of an entity mirroring its key (``bus/robot/r1/pose``), on the
+  ``arrival`` sequence timeline (the order the recorder received them), plus
+  ``tick`` and ``sim_time``; liveliness changes as ``liveliness`` on
+  ``bus/alive/<role>/<id>``. :mod:`swarm.rrd` reads them back.
+- visual, after Rerun's examples: the arena static, robots as points with a
+  heading arrow coloured by mode, paths as line strips, the closest pair
+  distance as a scalar, events, commands and right-of-way as text logs; all
+  rerun calls are in the ``log_*`` functions, and :func:`blueprint` lays them out.
+
+Crash safety: buffered rows are written and the stream flushed to the file
+every ``FLUSH_S`` of wall time, so a recorder killed with SIGKILL loses at most
+that much (lockstep games run 20-50x real time: 20 ms is about 1 s of sim time
+at the fastest). It stops on SIGINT/SIGTERM or after recording the Event
+``game_end``, and then finalizes the file (footer).
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import logging
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+import uuid
+from collections import Counter, defaultdict
+from pathlib import Path as FilePath
+from typing import Any
+
+import numpy as np
+
+from swarm import arena as arena_mod
+from swarm import bus, messages
+from swarm import messages as m
+from swarm.rrd import ARRIVAL, BUS_ENTITY, LIVELINESS, PAYLOAD
+
+log = logging.getLogger(__name__)
+
+FLUSH_S = 0.02  # at most this often (wall time) ...
+FLUSH_SIM_S = 0.25  # ... once this much sim time went by ...
+FLUSH_MAX_S = 0.25  # ... or this much wall time (realtime games: 4 flushes a second)
+APPLICATION_ID = "clickswarm"
+
+MODE_COLOURS = {
+    "idle": (150, 150, 150),
+    "moving": (40, 170, 60),
+    "paused": (230, 140, 20),
+    "done": (60, 110, 220),
+    "lost": (30, 30, 30),
+}
+OPERATOR_PAUSE_COLOUR = (220, 30, 30)
+_PER_TICK = (m.Tick, m.Pose, m.RobotState, m.TrackerStatus, m.OperatorStatus)
+
+
+# --- rerun logging: the only place that calls rerun --------------------------------------------
+
+def blueprint() -> Any:
+    """Arena from above (robots, paths, points), closest pair distance, event/command log."""
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Spatial2DView(name="arena", origin="/",
+                              contents=["/arena/**", "/robots/**"]),
+            rrb.Vertical(
+                rrb.TimeSeriesView(name="closest pair distance", origin="/metrics",
+                                   contents=["/metrics/**"]),
+                rrb.TextLogView(name="events and commands", origin="/log",
+                                contents=["/log/**"]),
+            ),
+            column_shares=[3, 2],
+        ),
+        collapse_panels=False,
+    )
+
+
+def open_stream(out: str, viewer: str | None) -> Any:
+    """A recording stream writing ``out`` (and a viewer: ``spawn`` or a gRPC URL)."""
+    import rerun as rr
+
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=str(uuid.uuid4()))
+    if viewer is None:
+        rec.save(out, default_blueprint=blueprint())
+        return rec
+    url = viewer
+    if viewer == "spawn":
+        rec.spawn(connect=False)
+        url = "rerun+http://127.0.0.1:9876/proxy"
+    rec.set_sinks(rr.FileSink(out), rr.GrpcSink(url), default_blueprint=blueprint())
+    return rec
+
+
+def log_arena(rec: Any, game: arena_mod.GameConfig) -> None:
+    import rerun as rr
+
+    a = game.arena
+    rec.log("arena/walls", rr.LineStrips2D([[(w.x0, w.y0), (w.x1, w.y1)] for w in a.walls],
+                                           radii=a.wall_thickness_m / 2,
+                                           colors=(90, 90, 90)), static=True)
+    if a.rooms:
+        rec.log("arena/rooms", rr.Boxes2D(mins=[(r[0], r[1]) for r in a.rooms],
+                                          sizes=[(r[2] - r[0], r[3] - r[1]) for r in a.rooms],
+                                          colors=(200, 200, 200)), static=True)
+    rec.log("arena/points", rr.Points2D([(p.x_m, p.y_m) for p in game.points],
+                                        labels=[p.id for p in game.points],
+                                        radii=0.03, colors=(230, 200, 0)), static=True)
+    rec.log("arena/starts", rr.Points2D([(r.x_m, r.y_m) for r in game.robots],
+                                        labels=[r.id for r in game.robots],
+                                        radii=0.02, colors=(120, 120, 200)), static=True)
+
+
+def set_times(rec: Any, arrival: int, tick: int, t_s: float) -> None:
+    rec.set_time(ARRIVAL, sequence=arrival)
+    rec.set_time("tick", sequence=tick)
+    rec.set_time("sim_time", duration=t_s)
+
+
+def log_robot_label(rec: Any, entity: str, robot: str) -> None:
+    import rerun as rr
+
+    rec.log(entity, rr.Points2D.from_fields(labels=[robot], show_labels=True), static=True)
+
+
+def log_robots(rec: Any, entity: str, arrivals: list[int], ticks: list[int], times: list[float],
+               rows: list[tuple[float, float, float, float, float, int, int, int]]) -> None:
+    """Poses of one robot as points with a heading arrow; ``rows`` are (x, y, yaw, r, rgb)."""
+    import rerun as rr
+
+    a = np.array(rows, dtype=np.float64)
+    xy = a[:, 0:2]
+    heading = 2 * a[:, 3:4] * np.column_stack([np.cos(a[:, 2]), np.sin(a[:, 2])])
+    colours = a[:, 5:8].astype(np.uint8)
+    rec.send_columns(entity,
+                     indexes=[rr.TimeColumn(ARRIVAL, sequence=arrivals),
+                              rr.TimeColumn("tick", sequence=ticks),
+                              rr.TimeColumn("sim_time", duration=times)],
+                     columns=[*rr.Points2D.columns(positions=xy, radii=a[:, 3], colors=colours),
+                              *rr.Arrows2D.columns(origins=xy, vectors=heading,
+                                                   colors=colours)])
+
+
+def log_path(rec: Any, entity: str, path: m.Path) -> None:
+    import rerun as rr
+
+    rec.log(entity, rr.LineStrips2D([path.waypoints] if path.waypoints else [],
+                                    radii=0.008, colors=(60, 110, 220), labels=[path.goal]))
+
+
+def log_text(rec: Any, entity: str, text: str, level: str = "INFO") -> None:
+    import rerun as rr
+
+    rec.log(entity, rr.TextLog(text, level=level))
+
+
+def log_scalar(rec: Any, entity: str, value: float) -> None:
+    import rerun as rr
+
+    rec.log(entity, rr.Scalars(value))
+
+
+def log_raw(rec: Any, entity: str, component: str, arrivals: list[int], ticks: list[int],
+            times: list[float], values: list[str]) -> None:
+    """Many rows of one component of one entity at once (about 1 us a row, not 50)."""
+    import pyarrow as pa
+    import rerun as rr
+
+    rec.send_columns(entity,
+                     indexes=[rr.TimeColumn(ARRIVAL, sequence=arrivals),
+                              rr.TimeColumn("tick", sequence=ticks),
+                              rr.TimeColumn("sim_time", duration=times)],
+                     columns=rr.AnyValues.columns(**{component: pa.array(values, pa.string())}))
+
+
+# --- the recorder ------------------------------------------------------------------------------
+
+class Recorder:
+    """Turns bus samples into rows and visuals; owns no zenoh state."""
+
+    def __init__(self, rec: Any, keys: bus.Keys, game: arena_mod.GameConfig | None) -> None:
+        self.rec = rec
+        self.keys = keys
+        self.drops = messages.DropCounter("recorder")
+        self.arrival = itertools.count()
+        self.tick = 0
+        self.t_s = 0.0
+        self.recorded = 0
+        self.poses: dict[str, tuple[float, float]] = {}
+        self.modes: dict[str, tuple[str, str]] = {}
+        self._rows: dict[tuple[str, str], tuple[list[int], list[int], list[float], list[str]]]
+        self._rows = defaultdict(lambda: ([], [], [], []))
+        self._robots: dict[str, tuple[list[int], list[int], list[float], list[Any]]]
+        self._robots = defaultdict(lambda: ([], [], [], []))
+        self._labelled: set[str] = set()
+        self.flushed_t_s = 0.0
+        self._logged_drops = 0
+        if game is not None:
+            log_arena(rec, game)
+
+    def handle(self, kind: str, key: str, payload: bytes) -> bool:
+        """Record one sample; True when it was the Event ``game_end``."""
+        rel = self.keys.relative(key)
+        if kind.startswith("liveliness"):
+            self._row(rel, LIVELINESS, kind.rsplit(":", 1)[-1])
+            return False
+        cls = bus.message_type(rel)
+        if cls is None:
+            self.drops.drop(rel, "no message type for this key")
+            return False
+        msg = self.drops.decode(cls, rel, payload)
+        if msg is None:
+            return False
+        if isinstance(msg, m.Tick):
+            self.tick, self.t_s = msg.seq, msg.t_s
+        t_s = getattr(msg, "t_s", self.t_s)
+        tick = msg.seq if isinstance(msg, _PER_TICK) else self.tick
+        arrival = self._row(rel, PAYLOAD, payload.decode(), tick, t_s)
+        self.recorded += 1
+        self._visual(rel, msg, arrival, tick, t_s)
+        return isinstance(msg, m.Event) and msg.kind == "game_end"
+
+    def _row(self, rel: str, component: str, value: str, tick: int | None = None,
+             t_s: float | None = None) -> int:
+        arrival = next(self.arrival)
+        arrivals, ticks, times, values = self._rows[(rel, component)]
+        arrivals.append(arrival)
+        ticks.append(self.tick if tick is None else tick)
+        times.append(self.t_s if t_s is None else t_s)
+        values.append(value)
+        return arrival
+
+    def _visual(self, rel: str, msg: Any, arrival: int, tick: int, t_s: float) -> None:
+        rec = self.rec
+        if isinstance(msg, m.Tick):
+            if len(self.poses) >= 2:
+                set_times(rec, arrival, tick, t_s)
+                log_scalar(rec, "metrics/closest_pair_m", closest_pair(self.poses))
+            return
+        entity = "robots/" + rel.removeprefix("robot/")
+        if not isinstance(msg, m.Pose):
+            set_times(rec, arrival, tick, t_s)
+        if isinstance(msg, m.Pose):
+            if rel.endswith("/pose") or msg.robot not in self.poses:
+                self.poses[msg.robot] = (msg.x_m, msg.y_m)
+            truth = rel.endswith("/truth")
+            radius = arena_mod.ROBOT_RADIUS_M / (3 if truth else 1)
+            colour = (170, 170, 170) if truth else self._colour(msg.robot)
+            arrivals, ticks, times, rows = self._robots[entity]
+            arrivals.append(arrival)
+            ticks.append(tick)
+            times.append(t_s)
+            rows.append((msg.x_m, msg.y_m, msg.yaw_rad, radius, 0.0, *colour))
+            if not truth and entity not in self._labelled:
+                self._labelled.add(entity)
+                log_robot_label(rec, entity, msg.robot)
+            return
+        elif isinstance(msg, m.RobotState):
+            mode = (msg.mode, msg.paused_by)
+            if self.modes.get(msg.robot) != mode:
+                self.modes[msg.robot] = mode
+                log_text(rec, f"log/state/{msg.robot}", f"{msg.robot} {msg.mode}"
+                         + (f" by {msg.paused_by}" if msg.paused_by else "") + f" ({msg.goal})")
+        elif isinstance(msg, m.Path):
+            log_path(rec, entity, msg)
+        elif isinstance(msg, m.Command):
+            target = msg.robot or ("fleet" if rel == "fleet/cmd" else rel.split("/")[1])
+            text = f"{msg.issued_by}: {msg.op} {target}" + (f" {msg.policy}" if msg.policy else "")
+            log_text(rec, "log/commands", text, "WARN")
+        elif isinstance(msg, m.RightOfWay):
+            log_text(rec, f"log/row/{msg.robot}",
+                     f"{msg.robot} {msg.kind} vs {msg.other} (remaining {msg.remaining_m:.2f} m, "
+                     f"alteration {msg.alteration_cost_m:.2f} m)", "DEBUG")
+        elif isinstance(msg, m.Event):
+            level = "ERROR" if msg.kind == "collision" else "INFO"
+            log_text(rec, "log/events", f"{msg.kind} {' '.join(msg.robots)}".strip(), level)
+
+    def _colour(self, robot: str) -> tuple[int, int, int]:
+        mode, paused_by = self.modes.get(robot, ("idle", ""))
+        if mode == "paused" and paused_by == "operator":
+            return OPERATOR_PAUSE_COLOUR
+        return MODE_COLOURS.get(mode, MODE_COLOURS["idle"])
+
+    def flush(self, wait: bool = True) -> None:
+        """Write the buffered rows and push everything to the file."""
+        for (rel, component), (arrivals, ticks, times, values) in self._rows.items():
+            if arrivals:
+                log_raw(self.rec, f"{BUS_ENTITY}/{rel}", component, arrivals, ticks, times,
+                        values)
+        self._rows.clear()
+        for entity, (arrivals, ticks, times, rows) in self._robots.items():
+            if arrivals:
+                log_robots(self.rec, entity, arrivals, ticks, times, rows)
+        self._robots.clear()
+        self.flushed_t_s = self.t_s
+        if self.drops.total != self._logged_drops:
+            self._logged_drops = self.drops.total
+            set_times(self.rec, next(self.arrival), self.tick, self.t_s)
+            log_scalar(self.rec, "recorder/dropped", float(self.drops.total))
+        self.rec.flush(timeout_sec=5.0 if wait else 0.0)
+
+
+def closest_pair(poses: dict[str, tuple[float, float]]) -> float:
+    xy = np.array(list(poses.values()))
+    d = np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
+    d[np.diag_indices(len(xy))] = np.inf
+    return float(d.min())
+
+
+def main(options: bus.BusOptions, out: str, viewer: str | None, config: str | None,
+         stop: threading.Event | None = None) -> int:
+    stop = stop or threading.Event()
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: stop.set())
+    target = FilePath(out)
+    if target.suffix != ".rrd":
+        raise ValueError(f"--out {out}: expected a .rrd file name")
+    if not target.parent.is_dir():
+        raise ValueError(f"--out {out}: directory {target.parent} does not exist")
+    if viewer not in (None, "spawn") and "://" not in viewer:
+        raise ValueError(f"--viewer {viewer}: expected 'spawn' or a URL like "
+                         "rerun+http://127.0.0.1:9876/proxy")
+    game = arena_mod.load_game(config) if config else None
+    keys = bus.Keys(options.session)
+    with bus.open_session(options) as session:
+        inbox = bus.Inbox(session)
+        inbox.subscribe(keys.all)
+        liveliness = subscribe_liveliness(inbox, keys("alive/**"))
+        rec = open_stream(out, viewer)
+        recorder = Recorder(rec, keys, game)
+        token = session.liveliness().declare_token(keys.alive("recorder", "recorder"))
+        log.info("recording session %s to %s", options.session, out)
+        try:
+            _loop(inbox, recorder, stop)
+        finally:
+            token.undeclare()
+            liveliness.undeclare()
+            recorder.flush()
+            rec.disconnect()
+    log.info("recorded %d messages to %s (%d dropped)", recorder.recorded, out,
+             recorder.drops.total)
+    return 0
+
+
+def subscribe_liveliness(inbox: bus.Inbox, key_expr: str) -> Any:
+    """Liveliness puts/deletes (with history) into ``inbox`` as ``liveliness:put|delete``.
+
+    (``bus.Inbox.subscribe(kind="liveliness")`` reads ``sample.kind.name``, which
+    zenoh 1.10's SampleKind does not have.)"""
+    import zenoh
+
+    def on_sample(sample: zenoh.Sample) -> None:
+        change = "put" if sample.kind == zenoh.SampleKind.PUT else "delete"
+        inbox.queue.put((f"liveliness:{change}", str(sample.key_expr), b""))
+
+    return inbox.session.liveliness().declare_subscriber(key_expr, on_sample, history=True)
+
+
+def _loop(inbox: bus.Inbox, recorder: Recorder, stop: threading.Event) -> None:
+    last = time.monotonic()
+    while not stop.is_set():
+        now = time.monotonic()
+        due = last + (FLUSH_S if recorder.t_s - recorder.flushed_t_s >= FLUSH_SIM_S
+                      else FLUSH_MAX_S)
+        item = inbox.get(timeout=max(0.0, min(due, last + FLUSH_MAX_S) - now))
+        if item is not None and recorder.handle(*item):
+            log.info("game_end: stopping")
+            return
+        now = time.monotonic()
+        if now - last >= FLUSH_MAX_S or (now - last >= FLUSH_S and
+                                         recorder.t_s - recorder.flushed_t_s >= FLUSH_SIM_S):
+            recorder.flush()
+            last = now
+    for item in inbox.drain():  # what arrived before the signal
+        if recorder.handle(*item):
+            return
+
+
+# --- inspect and replay ------------------------------------------------------------------------
+
+def summary(path: str) -> str:
+    """A text summary of a recording, read back through :mod:`swarm.rrd`."""
+    from swarm import rrd
+
+    by_key: Counter[str] = Counter()
+    robots: set[str] = set()
+    commands: Counter[str] = Counter()
+    pauses: Counter[str] = Counter()
+    collisions: list[str] = []
+    events: Counter[str] = Counter()
+    modes: dict[str, str] = {}
+    ticks = 0
+    first: float | None = None
+    last = 0.0
+    for key, msg in rrd.read_messages(path):
+        parts = key.split("/")
+        by_key["/".join("*" if i == 1 and parts[0] in ("robot", "operator") or
+                        (i == 2 and parts[:2] == ["auction", "bid"]) else p
+                        for i, p in enumerate(parts))] += 1
+        if isinstance(msg, m.Tick):
+            ticks += 1
+            first = msg.t_s if first is None else first
+            last = max(last, msg.t_s)
+        elif isinstance(msg, m.Pose | m.RobotState | m.Path):
+            robots.add(msg.robot)
+            if isinstance(msg, m.RobotState):
+                if msg.mode == "paused" and modes.get(msg.robot) != "paused":
+                    pauses[f"{msg.robot} by {msg.paused_by or '?'}"] += 1
+                modes[msg.robot] = msg.mode
+        elif isinstance(msg, m.Command):
+            commands[msg.robot or (parts[1] if parts[0] == "robot" else "fleet")] += 1
+        elif isinstance(msg, m.Event):
+            events[msg.kind] += 1
+            if msg.kind == "collision":
+                collisions.append(f"t={msg.t_s:.2f}s {'-'.join(msg.robots)}")
+    duration = last - first if first is not None else 0.0
+    lines = [f"recording {path}",
+             f"robots: {len(robots)} ({', '.join(sorted(robots)) or '-'})",
+             f"sim duration: {duration:.2f} s over {ticks} ticks",
+             f"messages: {sum(by_key.values())}"]
+    lines += [f"  {k}: {n}" for k, n in sorted(by_key.items())]
+    lines.append(f"commands: {sum(commands.values())}")
+    lines += [f"  {k}: {n}" for k, n in sorted(commands.items())]
+    lines.append(f"pauses: {sum(pauses.values())}")
+    lines += [f"  {k}: {n}" for k, n in sorted(pauses.items())]
+    lines.append(f"collisions: {len(collisions)}")
+    lines += [f"  {c}" for c in collisions]
+    lines.append("events: " + (", ".join(f"{k} {n}" for k, n in sorted(events.items())) or "-"))
+    return "\n".join(lines)
+
+
+def replay_command(path: str) -> list[str]:
+    """The command that opens the rerun viewer on ``path``."""
+    exe = shutil.which("rerun")
+    return [exe, path] if exe else [sys.executable, "-m", "rerun", path]
+
+
+def _inspect(args: argparse.Namespace) -> int:
+    print(summary(args.file))
+    return 0
+
+
+def _replay(args: argparse.Namespace) -> int:
+    if not FilePath(args.file).is_file():
+        raise ValueError(f"recording {args.file}: no such file")
+    cmd = replay_command(args.file)
+    if args.dry_run:
+        print(" ".join(cmd))
+        return 0
+    return subprocess.call(cmd)
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("record", help="record the session to a rerun .rrd file")
+    p.add_argument("--out", required=True, metavar="FILE.rrd", help="the recording to write")
+    p.add_argument("--viewer", metavar="spawn|URL",
+                   help="also stream to a rerun viewer: 'spawn' one, or a gRPC URL")
+    p.add_argument("--config", metavar="GAME",
+                   help="game configuration whose arena and points are logged (A, C, ...)")
+    bus.add_bus_arguments(p)
+    p.set_defaults(func=lambda a: main(bus.BusOptions.from_args(a), a.out, a.viewer, a.config))
+
+    p = sub.add_parser("inspect", help="summarize a recording")
+    p.add_argument("file", metavar="FILE.rrd")
+    p.set_defaults(func=_inspect)
+
+    p = sub.add_parser("replay", help="open the rerun viewer on a recording")
+    p.add_argument("file", metavar="FILE.rrd")
+    p.add_argument("--dry-run", action="store_true", help="print the viewer command, do not run it")
+    p.set_defaults(func=_replay)
