@@ -165,29 +165,45 @@ def message_type(relative_key: str) -> type | None:
 class Inbox:
     """One queue for every subscription of a process, drained by its main loop.
 
-    zenoh calls subscriber callbacks on its own threads; the callbacks only put
-    ``(kind, key, payload)`` here, so all state lives in the main thread.
+    zenoh calls subscriber callbacks on its own threads, and samples of two
+    subscribers can arrive in either order even when one publisher sent them in
+    order. So all data comes through ONE subscriber on the session's prefix
+    (order kept per source, and causally through the router), filtered here by
+    the key expressions the process asked for; the callback only queues
+    ``(kind, key, payload)`` and all state lives in the main thread.
     """
 
-    def __init__(self, session: zenoh.Session) -> None:
+    def __init__(self, session: zenoh.Session, prefix: str = "clickswarm/**") -> None:
         self.session = session
         self.queue: queue.Queue[tuple[str, str, bytes]] = queue.Queue()
+        self._wanted: list[zenoh.KeyExpr] = []
         self._handles: list[Any] = []
+        self._prefix = zenoh.KeyExpr(prefix)
+
+    def _on_data(self, sample: zenoh.Sample) -> None:
+        if sample.kind != zenoh.SampleKind.PUT:
+            return
+        key = sample.key_expr
+        if any(w.intersects(key) for w in self._wanted):
+            self.queue.put(("data", str(key), sample.payload.to_bytes()))
 
     def subscribe(self, key_expr: str, kind: str = "data") -> None:
-        def on_sample(sample: zenoh.Sample) -> None:
-            if sample.kind == zenoh.SampleKind.DELETE and kind == "data":
-                return
-            put = sample.kind == zenoh.SampleKind.PUT
-            tag = kind if kind == "data" else f"{kind}:{'put' if put else 'delete'}"
-            self.queue.put((tag, str(sample.key_expr), sample.payload.to_bytes()))
-
         if kind == "liveliness":
-            handle = self.session.liveliness().declare_subscriber(key_expr, on_sample,
-                                                                   history=True)
-        else:
-            handle = self.session.declare_subscriber(key_expr, on_sample)
-        self._handles.append(handle)
+            def on_token(sample: zenoh.Sample) -> None:
+                put = sample.kind == zenoh.SampleKind.PUT
+                self.queue.put((f"liveliness:{'put' if put else 'delete'}",
+                                str(sample.key_expr), b""))
+
+            self._handles.append(self.session.liveliness().declare_subscriber(
+                key_expr, on_token, history=True))
+            return
+        wanted = zenoh.KeyExpr(key_expr)
+        if not self._prefix.includes(wanted):
+            raise ValueError(f"key {key_expr} is outside the inbox prefix {self._prefix}")
+        self._wanted.append(wanted)
+        if len(self._handles) == 0 or not any(isinstance(h, zenoh.Subscriber)
+                                              for h in self._handles):
+            self._handles.append(self.session.declare_subscriber(self._prefix, self._on_data))
 
     def get(self, timeout: float | None) -> tuple[str, str, bytes] | None:
         try:

@@ -41,13 +41,14 @@ import numpy as np
 from swarm import arena as arena_mod
 from swarm import bus, messages
 from swarm import messages as m
-from swarm.rrd import ARRIVAL, BUS_ENTITY, LIVELINESS, PAYLOAD
+from swarm.rrd import ALIVE_ENTITY, ARRIVAL, BUS_ENTITY, KEY, LIVELINESS, PAYLOAD
 
 log = logging.getLogger(__name__)
 
 FLUSH_S = 0.02  # at most this often (wall time) ...
 FLUSH_SIM_S = 0.25  # ... once this much sim time went by ...
 FLUSH_MAX_S = 0.25  # ... or this much wall time (realtime games: 4 flushes a second)
+VISUALS_S = 0.1  # robot visuals (not needed to read the file back) at most this often
 APPLICATION_ID = "clickswarm"
 
 MODE_COLOURS = {
@@ -83,20 +84,55 @@ def blueprint() -> Any:
     )
 
 
+class Tee:
+    """The file stream, and a live viewer stream that may lag or vanish.
+
+    Both have the same recording id, so the viewer shows one recording. The file
+    is flushed with a wait (crash safety); the viewer never blocks the recorder."""
+
+    def __init__(self, file: Any, viewer: Any) -> None:
+        self.file, self.viewer = file, viewer
+
+    def log(self, *args: Any, **kwargs: Any) -> None:
+        self.file.log(*args, **kwargs)
+        self.viewer.log(*args, **kwargs)
+
+    def send_columns(self, *args: Any, **kwargs: Any) -> None:
+        self.file.send_columns(*args, **kwargs)
+        self.viewer.send_columns(*args, **kwargs)
+
+    def set_time(self, *args: Any, **kwargs: Any) -> None:
+        self.file.set_time(*args, **kwargs)
+        self.viewer.set_time(*args, **kwargs)
+
+    def flush(self, timeout_sec: float = 5.0) -> None:
+        self.file.flush(timeout_sec=timeout_sec)
+        try:
+            self.viewer.flush(timeout_sec=0.0)
+        except RuntimeError as exc:  # the viewer is gone or not there yet
+            log.debug("viewer: %s", exc)
+
+    def disconnect(self) -> None:
+        self.file.disconnect()
+        self.viewer.disconnect()
+
+
 def open_stream(out: str, viewer: str | None) -> Any:
     """A recording stream writing ``out`` (and a viewer: ``spawn`` or a gRPC URL)."""
     import rerun as rr
 
-    rec = rr.RecordingStream(APPLICATION_ID, recording_id=str(uuid.uuid4()))
+    recording_id = str(uuid.uuid4())
+    rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
+    rec.save(out, default_blueprint=blueprint())
     if viewer is None:
-        rec.save(out, default_blueprint=blueprint())
         return rec
+    live = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
     url = viewer
     if viewer == "spawn":
-        rec.spawn(connect=False)
+        live.spawn(connect=False)
         url = "rerun+http://127.0.0.1:9876/proxy"
-    rec.set_sinks(rr.FileSink(out), rr.GrpcSink(url), default_blueprint=blueprint())
-    return rec
+    live.connect_grpc(url, default_blueprint=blueprint())
+    return Tee(rec, live)
 
 
 def log_arena(rec: Any, game: arena_mod.GameConfig) -> None:
@@ -168,8 +204,8 @@ def log_scalar(rec: Any, entity: str, value: float) -> None:
 
 
 def log_raw(rec: Any, entity: str, component: str, arrivals: list[int], ticks: list[int],
-            times: list[float], values: list[str]) -> None:
-    """Many rows of one component of one entity at once (about 1 us a row, not 50)."""
+            times: list[float], keys: list[str], values: list[str]) -> None:
+    """Many rows at once (about 1 us a row, not 50): the bus key and the value of each."""
     import pyarrow as pa
     import rerun as rr
 
@@ -177,7 +213,8 @@ def log_raw(rec: Any, entity: str, component: str, arrivals: list[int], ticks: l
                      indexes=[rr.TimeColumn(ARRIVAL, sequence=arrivals),
                               rr.TimeColumn("tick", sequence=ticks),
                               rr.TimeColumn("sim_time", duration=times)],
-                     columns=rr.AnyValues.columns(**{component: pa.array(values, pa.string())}))
+                     columns=rr.AnyValues.columns(**{KEY: pa.array(keys, pa.string()),
+                                                     component: pa.array(values, pa.string())}))
 
 
 # --- the recorder ------------------------------------------------------------------------------
@@ -195,8 +232,8 @@ class Recorder:
         self.recorded = 0
         self.poses: dict[str, tuple[float, float]] = {}
         self.modes: dict[str, tuple[str, str]] = {}
-        self._rows: dict[tuple[str, str], tuple[list[int], list[int], list[float], list[str]]]
-        self._rows = defaultdict(lambda: ([], [], [], []))
+        self._rows: dict[str, tuple[list[int], list[int], list[float], list[str], list[str]]]
+        self._rows = defaultdict(lambda: ([], [], [], [], []))
         self._robots: dict[str, tuple[list[int], list[int], list[float], list[Any]]]
         self._robots = defaultdict(lambda: ([], [], [], []))
         self._labelled: set[str] = set()
@@ -230,8 +267,9 @@ class Recorder:
     def _row(self, rel: str, component: str, value: str, tick: int | None = None,
              t_s: float | None = None) -> int:
         arrival = next(self.arrival)
-        arrivals, ticks, times, values = self._rows[(rel, component)]
+        arrivals, ticks, times, keys, values = self._rows[component]
         arrivals.append(arrival)
+        keys.append(rel)
         ticks.append(self.tick if tick is None else tick)
         times.append(self.t_s if t_s is None else t_s)
         values.append(value)
@@ -288,23 +326,24 @@ class Recorder:
             return OPERATOR_PAUSE_COLOUR
         return MODE_COLOURS.get(mode, MODE_COLOURS["idle"])
 
-    def flush(self, wait: bool = True) -> None:
-        """Write the buffered rows and push everything to the file."""
-        for (rel, component), (arrivals, ticks, times, values) in self._rows.items():
+    def flush(self, visuals: bool = True) -> None:
+        """Write the buffered rows (and robot visuals) and push everything to the file."""
+        for component, (arrivals, ticks, times, keys, values) in self._rows.items():
             if arrivals:
-                log_raw(self.rec, f"{BUS_ENTITY}/{rel}", component, arrivals, ticks, times,
-                        values)
+                entity = BUS_ENTITY if component == PAYLOAD else ALIVE_ENTITY
+                log_raw(self.rec, entity, component, arrivals, ticks, times, keys, values)
         self._rows.clear()
-        for entity, (arrivals, ticks, times, rows) in self._robots.items():
-            if arrivals:
-                log_robots(self.rec, entity, arrivals, ticks, times, rows)
-        self._robots.clear()
+        if visuals:
+            for entity, (arrivals, ticks, times, rows) in self._robots.items():
+                if arrivals:
+                    log_robots(self.rec, entity, arrivals, ticks, times, rows)
+            self._robots.clear()
         self.flushed_t_s = self.t_s
         if self.drops.total != self._logged_drops:
             self._logged_drops = self.drops.total
             set_times(self.rec, next(self.arrival), self.tick, self.t_s)
             log_scalar(self.rec, "recorder/dropped", float(self.drops.total))
-        self.rec.flush(timeout_sec=5.0 if wait else 0.0)
+        self.rec.flush(timeout_sec=5.0)
 
 
 def closest_pair(poses: dict[str, tuple[float, float]]) -> float:
@@ -365,7 +404,7 @@ def subscribe_liveliness(inbox: bus.Inbox, key_expr: str) -> Any:
 
 
 def _loop(inbox: bus.Inbox, recorder: Recorder, stop: threading.Event) -> None:
-    last = time.monotonic()
+    last = last_visuals = time.monotonic()
     while not stop.is_set():
         now = time.monotonic()
         due = last + (FLUSH_S if recorder.t_s - recorder.flushed_t_s >= FLUSH_SIM_S
@@ -377,8 +416,10 @@ def _loop(inbox: bus.Inbox, recorder: Recorder, stop: threading.Event) -> None:
         now = time.monotonic()
         if now - last >= FLUSH_MAX_S or (now - last >= FLUSH_S and
                                          recorder.t_s - recorder.flushed_t_s >= FLUSH_SIM_S):
-            recorder.flush()
+            visuals = now - last_visuals >= VISUALS_S
+            recorder.flush(visuals)
             last = now
+            last_visuals = now if visuals else last_visuals
     for item in inbox.drain():  # what arrived before the signal
         if recorder.handle(*item):
             return
@@ -421,7 +462,7 @@ def summary(path: str) -> str:
             events[msg.kind] += 1
             if msg.kind == "collision":
                 collisions.append(f"t={msg.t_s:.2f}s {'-'.join(msg.robots)}")
-    duration = last - first if first is not None else 0.0
+    duration = last if first is not None else 0.0  # world time starts at 0
     lines = [f"recording {path}",
              f"robots: {len(robots)} ({', '.join(sorted(robots)) or '-'})",
              f"sim duration: {duration:.2f} s over {ticks} ticks",

@@ -1,9 +1,10 @@
 """Read a clickswarm recording (.rrd) back: the bus messages, in the order they arrived.
 
-The recorder (``swarm/recorder.py``) stores every bus payload verbatim as a
-text component ``payload`` on an entity mirroring its key (``bus/robot/r1/pose``),
-indexed by the ``arrival`` sequence timeline, and every liveliness change as a
-component ``liveliness`` (``put``/``delete``) on ``bus/alive/<role>/<id>``. This
+The recorder (``swarm/recorder.py``) stores every bus payload verbatim as the
+text component ``payload`` of entity ``bus``, next to its relative ``key``
+(``robot/r1/pose``), indexed by the ``arrival`` sequence timeline (plus ``tick``
+and ``sim_time``); every liveliness change as ``liveliness`` (``put``/``delete``)
+with its key (``alive/<role>/<id>``) on ``bus/alive``. This
 module reads them with rerun's own reader (``rerun.chunk.RrdReader``, rerun 0.41)
 and decodes them with the schema in :mod:`swarm.messages`.
 
@@ -29,6 +30,8 @@ from swarm import bus, messages
 log = logging.getLogger(__name__)
 
 BUS_ENTITY = "bus"
+ALIVE_ENTITY = "bus/alive"
+KEY = "key"
 ARRIVAL = "arrival"
 PAYLOAD = "payload"
 LIVELINESS = "liveliness"
@@ -155,15 +158,16 @@ def _read_rows(file: Path, where: str) -> list[_Row]:
 
 
 def _chunk_rows(chunk: Any) -> Iterator[_Row]:
-    key = chunk.entity_path.removeprefix(f"/{BUS_ENTITY}/")
     batch = chunk.to_record_batch()
     names = batch.schema.names
-    if ARRIVAL not in names:
+    if ARRIVAL not in names or KEY not in names:
         return
     arrivals = batch.column(ARRIVAL).to_pylist()
+    keys = batch.column(KEY).to_pylist()
     for component in (PAYLOAD, LIVELINESS):
         if component not in names:
             continue
-        for arrival, values in zip(arrivals, batch.column(component).to_pylist(), strict=True):
-            for value in values or ():
-                yield _Row(int(arrival), key, component, value)
+        values = batch.column(component).to_pylist()
+        for arrival, key, value in zip(arrivals, keys, values, strict=True):
+            if key and value:
+                yield _Row(int(arrival), key[0], component, value[0])
