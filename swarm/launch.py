@@ -74,8 +74,10 @@ class Children:
         return proc
 
     def crashed(self) -> tuple[str, str, int] | None:
+        """A child the game cannot go on without (not an agent: a lost robot is
+        the world's business) that has exited with an error."""
         for role, ident, proc in self.procs:
-            if proc.exitcode not in (None, 0):
+            if role != "agent" and proc.exitcode not in (None, 0):
                 return role, ident, proc.exitcode
         return None
 
@@ -103,6 +105,7 @@ class PlayOptions:
     max_sim_time_s: float = 600.0
     dt_s: float = 0.1
     session: str = "default"
+    router: str | None = None  # an endpoint: join that router instead of starting one
     extra_world: tuple[str, ...] = ()
 
 
@@ -113,8 +116,6 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
         game = game.with_robots(o.robots)
     ids = [r.id for r in game.robots]
     team = policies.parse_team(o.policy, ids)
-    port = free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
     common = ["--session", o.session]
     flags = ["-v"] * verbose
     children = Children()
@@ -122,8 +123,14 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
     try:
         with tempfile.TemporaryDirectory(prefix="clickswarm-") as tmp:
             summary_file = Path(tmp) / "summary.json"
-            children.start("router", "router", [*flags, "router", "--listen", endpoint, *common])
-            wait_port(port)
+            if o.router is None:
+                port = free_port()
+                endpoint = f"tcp/127.0.0.1:{port}"
+                children.start("router", "router", [*flags, "router", "--listen", endpoint,
+                                                    *common])
+                wait_port(port)
+            else:
+                endpoint = o.router
             connect = ["--connect", endpoint, *common]
             game_args = ["--config", o.config] + (["--robots", str(o.robots)] if o.robots else [])
             world = children.start("world", "world", [
@@ -167,7 +174,7 @@ def format_summary(s: dict[str, Any]) -> str:
 
 def _play_command(args: argparse.Namespace) -> int:
     options = PlayOptions(args.config, args.robots, args.policy, args.seed, args.mode,
-                          args.max_sim_time, args.dt, args.session)
+                          args.max_sim_time, args.dt, args.session, args.router)
     try:
         summary = play(options, args.verbose)
     except KeyboardInterrupt:
@@ -195,5 +202,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--max-sim-time", type=float, default=600.0, help="end the game at S sim s")
     p.add_argument("--dt", type=float, default=0.1, help="tick length in sim seconds")
     p.add_argument("--session", default="default", help="session name on the bus")
+    p.add_argument("--router", metavar="ENDPOINT",
+                   help="join this router instead of starting one (e.g. tcp/127.0.0.1:7447)")
     p.add_argument("--json", action="store_true", help="end with the summary as one JSON line")
     p.set_defaults(func=_play_command)

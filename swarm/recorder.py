@@ -14,10 +14,13 @@ writes one .rrd per game (DESIGN.md "Recording"):
   rerun calls are in the ``log_*`` functions, and :func:`blueprint` lays them out.
 
 Crash safety: buffered rows are written and the stream flushed to the file
-every ``FLUSH_S`` of wall time, so a recorder killed with SIGKILL loses at most
-that much (lockstep games run 20-50x real time: 20 ms is about 1 s of sim time
-at the fastest). It stops on SIGINT/SIGTERM or after recording the Event
-``game_end``, and then finalizes the file (footer).
+once ``FLUSH_SIM_S`` of sim time went by (but at most every ``FLUSH_S`` = 10 ms
+of wall time) or every ``FLUSH_MAX_S`` of wall time, so a recorder killed with
+SIGKILL loses about 0.25-0.5 s of sim time in a lockstep game running 50x real
+time, and at most 0.25 s in a realtime one. Robot visuals, which the reader does
+not need, are written at most every ``VISUALS_S``. The recorder stops on
+SIGINT/SIGTERM or after recording the Event ``game_end``, and then finalizes the
+file (footer).
 """
 
 from __future__ import annotations
@@ -45,7 +48,7 @@ from swarm.rrd import ALIVE_ENTITY, ARRIVAL, BUS_ENTITY, KEY, LIVELINESS, PAYLOA
 
 log = logging.getLogger(__name__)
 
-FLUSH_S = 0.02  # at most this often (wall time) ...
+FLUSH_S = 0.01  # at most this often (wall time) ...
 FLUSH_SIM_S = 0.25  # ... once this much sim time went by ...
 FLUSH_MAX_S = 0.25  # ... or this much wall time (realtime games: 4 flushes a second)
 VISUALS_S = 0.1  # robot visuals (not needed to read the file back) at most this often
@@ -372,7 +375,7 @@ def main(options: bus.BusOptions, out: str, viewer: str | None, config: str | No
     with bus.open_session(options) as session:
         inbox = bus.Inbox(session)
         inbox.subscribe(keys.all)
-        liveliness = subscribe_liveliness(inbox, keys("alive/**"))
+        inbox.subscribe(keys("alive/**"), kind="liveliness")
         rec = open_stream(out, viewer)
         recorder = Recorder(rec, keys, game)
         token = session.liveliness().declare_token(keys.alive("recorder", "recorder"))
@@ -381,26 +384,11 @@ def main(options: bus.BusOptions, out: str, viewer: str | None, config: str | No
             _loop(inbox, recorder, stop)
         finally:
             token.undeclare()
-            liveliness.undeclare()
             recorder.flush()
             rec.disconnect()
     log.info("recorded %d messages to %s (%d dropped)", recorder.recorded, out,
              recorder.drops.total)
     return 0
-
-
-def subscribe_liveliness(inbox: bus.Inbox, key_expr: str) -> Any:
-    """Liveliness puts/deletes (with history) into ``inbox`` as ``liveliness:put|delete``.
-
-    (``bus.Inbox.subscribe(kind="liveliness")`` reads ``sample.kind.name``, which
-    zenoh 1.10's SampleKind does not have.)"""
-    import zenoh
-
-    def on_sample(sample: zenoh.Sample) -> None:
-        change = "put" if sample.kind == zenoh.SampleKind.PUT else "delete"
-        inbox.queue.put((f"liveliness:{change}", str(sample.key_expr), b""))
-
-    return inbox.session.liveliness().declare_subscriber(key_expr, on_sample, history=True)
 
 
 def _loop(inbox: bus.Inbox, recorder: Recorder, stop: threading.Event) -> None:

@@ -56,3 +56,22 @@ def router() -> Iterator[str]:
         yield endpoint
     finally:
         stop_process(proc)
+
+
+def game(**kwargs):
+    """Play one game through ``clickswarm play``'s launcher; returns its summary."""
+    from swarm.launch import PlayOptions, play
+
+    return play(PlayOptions(**kwargs))
+
+
+def pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie is gone for our purposes
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().split(")")[-1].split()[0] != "Z"
+    except FileNotFoundError:
+        return False

@@ -1,0 +1,193 @@
+"""The simulated team plays the paper's game over zenoh, one process per robot."""
+
+from __future__ import annotations
+
+import json
+import re
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+from conftest import game, pid_alive
+
+from swarm import bus, messages
+
+
+def comparable(summary):
+    s = json.loads(json.dumps(summary))
+    for key in ("wall_time_s", "realtime_factor"):
+        s.pop(key)
+    for robot in s["robots"].values():
+        robot.pop("pid")
+    return s
+
+
+def test_config_a_visits_all_points_fast_one_process_per_robot():
+    s = game(config="A", policy="none", seed=1)
+    assert s["mission_complete"] is True
+    visited = [p for r in s["robots"].values() for p in r["visited"]]
+    assert sorted(visited) == [f"p{i}" for i in range(1, 9)]
+    pids = [r["pid"] for r in s["robots"].values()]
+    assert len(set(pids)) == 3
+    assert s["sim_time_s"] / s["wall_time_s"] >= 20, s
+    assert not any(pid_alive(p) for p in pids), "play left an agent running"
+
+
+def test_same_seed_same_game():
+    first = game(config="C", policy="none", seed=4)
+    second = game(config="C", policy="none", seed=4)
+    assert comparable(first) == comparable(second)
+    third = game(config="C", policy="none", seed=5)
+    assert comparable(third) != comparable(first), "the seed must matter"
+
+
+def test_referee_counts_the_collision_on_intersect():
+    s = game(config="intersect", policy="none", seed=1)
+    assert s["collisions"] >= 1
+    assert s["min_pair_distance_m"] < 0.12
+
+
+def _spray(endpoint: str, stop: threading.Event, counts: dict) -> None:
+    keys = bus.Keys()
+    suffixes = ["clock", "event", "fleet/cmd", "auction/announce", "auction/award",
+                "auction/bid/r1", "tracker/status", "operator/x/status"] + [
+        f"robot/{r}/{t}" for r in ("r1", "r2", "r3") for t in
+        ("pose", "truth", "state", "path", "cmd", "row")]
+    bad = [b"\x00\xff\xfe garbage", b"{}", b"[1, 2, 3]", b'{"seq": "one"}', b"not json at all",
+           b'{"robot": "r1", "seq": 1, "t_s": NaN, "x_m": 0, "y_m": 0, "yaw_rad": 0, '
+           b'"vx_mps": 0, "vy_mps": 0, "source": "sim"}',
+           b'{"seq": 1, "t_s": 1e999, "dt_s": 0.1, "mode": "lockstep"}',
+           b'{"op": "pause"}', b'{"robot": "r1", "seq": 1}']
+    with bus.open_session(bus.BusOptions(connect=(endpoint,))) as session:
+        n = 0
+        deadline = time.monotonic() + 60
+        while not stop.is_set() and time.monotonic() < deadline and n < 20000:
+            for suffix in suffixes:
+                session.put(keys(suffix), bad[n % len(bad)])
+                n += 1
+            time.sleep(0.002)
+        counts["sent"] = n
+
+
+def test_malformed_payloads_are_dropped_and_counted(router):
+    clean = game(config="A", policy="fixed", seed=2, router=router, session="clean")
+    stop, counts = threading.Event(), {}
+    sprayer = threading.Thread(target=_spray, args=(router, stop, counts))
+    sprayer.start()
+    try:
+        dirty = game(config="A", policy="fixed", seed=2, router=router)
+    finally:
+        stop.set()
+        sprayer.join(10)
+    assert counts["sent"] > 100
+    assert _same_but_drops(dirty, clean), "malformed payloads changed the game"
+    assert dirty["dropped"]["world"] > 0
+    for robot, r in dirty["robots"].items():
+        assert r["dropped"] > 0, f"agent {robot} counted no dropped message"
+
+
+def _same_but_drops(dirty, clean):
+    a, b = comparable(dirty), comparable(clean)
+    for s in (a, b):
+        s.pop("dropped")
+        for r in s["robots"].values():
+            r.pop("dropped")
+    return a == b
+
+
+def _started_pids(stderr: str) -> dict[str, int]:
+    return {f"{m[1]} {m[2]}": int(m[3]) for m in
+            re.finditer(r"clickswarm: started (\w+) (\S+) pid (\d+)", stderr)}
+
+
+def test_ctrl_c_leaves_no_process():
+    proc = subprocess.Popen([sys.executable, "-m", "swarm.cli", "play", "--config", "A",
+                             "--mode", "realtime", "--max-sim-time", "60"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines = []
+    try:
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and len(lines) < 5:
+            lines.append(proc.stderr.readline())
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    pids = _started_pids("".join(lines))
+    assert set(pids) == {"router router", "world world", "agent r1", "agent r2", "agent r3"}
+    assert proc.returncode == 130
+    time.sleep(0.5)
+    assert [p for p in pids.values() if pid_alive(p)] == []
+
+
+def test_world_crash_stops_every_process():
+    proc = subprocess.Popen([sys.executable, "-m", "swarm.cli", "play", "--config", "A",
+                             "--mode", "realtime", "--max-sim-time", "60"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines = []
+    try:
+        deadline = time.monotonic() + 30
+        while time.monotonic() < deadline and len(lines) < 5:
+            lines.append(proc.stderr.readline())
+        pids = _started_pids("".join(lines))
+        time.sleep(1.0)
+        import os
+
+        os.kill(pids["world world"], signal.SIGKILL)
+        _, err = proc.communicate(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1
+    assert "world" in err and "every process stopped" in err
+    time.sleep(0.5)
+    assert [p for p in pids.values() if pid_alive(p)] == []
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--config", "nowhere"], "no such file"),
+    (["--policy", "bogus"], "unknown"),
+    (["--policy", "r9=fixed"], "not ROBOT=POLICY"),
+    (["--robots", "0"], "expected at least 1"),
+])
+def test_bad_arguments_one_line_exit_2(argv, message):
+    r = subprocess.run([sys.executable, "-m", "swarm.cli", "play", *argv],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 2
+    assert message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert "Traceback" not in r.stderr
+
+
+def test_agents_started_by_hand_join_a_world(router, tmp_path):
+    """The README's by-hand recipe: a world and agents in their own processes."""
+    from conftest import clickswarm, stop_process
+
+    summary = tmp_path / "summary.json"
+    procs = [clickswarm("world", "--config", "close", "--connect", router,
+                        "--summary", str(summary))]
+    procs += [clickswarm("agent", "--id", r, "--config", "close", "--policy", "fixed",
+                         "--connect", router) for r in ("r1", "r2")]
+    try:
+        procs[0].wait(60)
+        for p in procs[1:]:
+            p.wait(10)
+    finally:
+        for p in procs:
+            stop_process(p)
+    s = json.loads(summary.read_text())
+    assert s["mission_complete"] and s["collisions"] == 0
+    assert [p.returncode for p in procs] == [0, 0, 0]
+
+
+def test_messages_reject_what_is_not_a_message():
+    for payload in (b"\x00", b"{}", b'{"seq": 1, "t_s": NaN, "dt_s": 0.1, "mode": "lockstep"}',
+                    b'{"seq": 1, "t_s": 0.1, "dt_s": 0.1, "mode": "warp"}'):
+        with pytest.raises(messages.MessageError):
+            messages.decode(messages.Tick, payload)
+    tick = messages.Tick(seq=3, t_s=0.3, dt_s=0.1, mode="lockstep")
+    assert messages.decode(messages.Tick, messages.encode(tick)) == tick
