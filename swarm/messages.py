@@ -179,7 +179,8 @@ class OperatorStatus(_Message):
     dropped: int = 0
 
 
-Message = Tick | Pose | RobotState | Path | Command | RightOfWay | Announce | Bid | Award | Event | TrackerStatus | OperatorStatus
+Message = (Tick | Pose | RobotState | Path | Command | RightOfWay | Announce | Bid | Award
+           | Event | TrackerStatus | OperatorStatus)
 M = TypeVar("M", bound=_Message)
 
 _encoder = msgspec.json.Encoder()

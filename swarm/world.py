@@ -193,7 +193,7 @@ class World:
             self.bids.clear()
             self.publish(self.keys.auction("announce"),
                          Announce(round=round_, points=pts, robots=bidders))
-            self.pump(lambda: all(r in self.bids or self.robots[r].lost for r in bidders),
+            self.pump(lambda b=bidders: all(r in self.bids or self.robots[r].lost for r in b),
                       BID_TIMEOUT_S)
             award = winner(round_, self.bids.values())
             if award is None:

@@ -121,8 +121,8 @@ def make(spec: str) -> Policy:
     name, _, argument = spec.partition(":")
     entry = _load().get(name)
     if entry is None:
-        raise ValueError(f"policy {spec!r}: unknown; expected one of "
-                         f"{', '.join(n + (':FILE' if _REGISTRY[n].takes_argument else '') for n in names())}")
+        known = [n + (":FILE" if _REGISTRY[n].takes_argument else "") for n in names()]
+        raise ValueError(f"policy {spec!r}: unknown; expected one of {', '.join(known)}")
     if entry.takes_argument and not argument:
         raise ValueError(f"policy {spec!r}: expected {name}:FILE")
     if not entry.takes_argument and argument:
