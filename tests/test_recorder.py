@@ -1,0 +1,251 @@
+"""The rerun recorder: lossless round trip, rerun's CLI reads the file, crash safety."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+from conftest import clickswarm, stop_process
+
+from swarm import bus, rrd
+from swarm import messages as m
+
+SESSION = "rectest"
+
+
+def sample_stream() -> list[tuple[str, m.Message]]:
+    """At least one message of every type, on the keys they travel on."""
+    out: list[tuple[str, m.Message]] = []
+    pts = [m.Point(id="p1", x_m=0.5, y_m=0.5), m.Point(id="p2", x_m=4.1, y_m=2.7)]
+    out.append(("auction/announce", m.Announce(round=0, points=pts, robots=["r1", "r2"])))
+    out.append(("auction/bid/r1", m.Bid(robot="r1", round=0, point="p1", cost_m=1.25)))
+    out.append(("auction/bid/r2", m.Bid(robot="r2", round=0, point="p2", cost_m=2.5)))
+    out.append(("auction/award", m.Award(round=0, point="p1", robot="r1", cost_m=1.25)))
+    for k in range(1, 6):
+        t = 0.1 * k
+        out.append(("clock", m.Tick(seq=k, t_s=t, dt_s=0.1, mode="lockstep")))
+        for i, r in enumerate(("r1", "r2")):
+            x, y = 0.3 + 0.01 * k + i, 0.4 + 1 / 3 * k
+            out.append((f"robot/{r}/truth", m.Pose(robot=r, seq=k, t_s=t, x_m=x, y_m=y,
+                                                   yaw_rad=0.1 * k, vx_mps=0.12, vy_mps=-1e-9,
+                                                   source="sim")))
+            out.append((f"robot/{r}/pose", m.Pose(robot=r, seq=k, t_s=t, x_m=x + 1e-3, y_m=y,
+                                                  yaw_rad=-3.14159, vx_mps=0.1, vy_mps=0.0,
+                                                  source="tracker")))
+            out.append((f"robot/{r}/state", m.RobotState(
+                robot=r, seq=k, t_s=t, mode="paused" if k == 3 else "moving",
+                paused_by="operator" if k == 3 else "", policy="fixed", goal="p1",
+                remaining_m=2.0 - 0.1 * k, visited=["p0"] if k > 4 else [], pauses=k // 3)))
+        out.append(("tracker/status", m.TrackerStatus(seq=k, t_s=t, frames=6,
+                                                      robots_seen=["r1", "r2"],
+                                                      rms_error_m=0.004 if k % 2 else None)))
+        out.append(("operator/op1/status", m.OperatorStatus(operator="op1", seq=k, t_s=t,
+                                                            commands=int(k == 3))))
+    out.insert(8, ("robot/r1/path", m.Path(robot="r1", t_s=0.1, goal="p1",
+                                           waypoints=[(0.3, 0.4), (1.2, 0.8), (0.5, 0.5)])))
+    out.insert(12, ("robot/r1/cmd", m.Command(op="pause", issued_by="op1", t_s=0.3,
+                                              robot="r1", view_t_s=0.28)))
+    out.insert(14, ("fleet/cmd", m.Command(op="set_policy", issued_by="web", t_s=0.3,
+                                           policy="ttc")))
+    out.insert(16, ("robot/r2/row", m.RightOfWay(robot="r2", other="r1", kind="yield",
+                                                remaining_m=1.5, alteration_cost_m=0.25,
+                                                t_s=0.3)))
+    out.append(("event", m.Event(kind="collision", t_s=0.5, robots=["r1", "r2"],
+                                 detail={"distance_m": 0.11, "nested": {"a": [1, 2]}})))
+    out.append(("event", m.Event(kind="game_end", t_s=0.5, detail={"reason": "test"})))
+    return out
+
+
+def wait_alive(session, keys: bus.Keys, role: str, timeout: float = 15.0) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if bus.alive_ids(session, keys, role, timeout=0.5):
+            return
+        time.sleep(0.05)
+    raise TimeoutError(f"no {role} liveliness token after {timeout} s")
+
+
+def start_recorder(router: str, out: Path, *extra: str) -> subprocess.Popen:
+    return clickswarm("record", "--out", str(out), "--connect", router, "--session", SESSION,
+                      *extra, stderr=subprocess.PIPE, text=True)
+
+
+def test_round_trip_every_message_type(router: str, tmp_path: Path) -> None:
+    out = tmp_path / "game.rrd"
+    keys = bus.Keys(SESSION)
+    stream = sample_stream()
+    proc = start_recorder(router, out, "--config", "A")
+    try:
+        with bus.open_session(bus.BusOptions(connect=(router,), session=SESSION)) as session:
+            wait_alive(session, keys, "recorder")
+            token = session.liveliness().declare_token(keys.alive("agent", "r9"))
+            pubs = bus.Publishers(session)
+            for i, (key, msg) in enumerate(stream):
+                if i == 10:  # malformed payloads are dropped, never recorded
+                    pubs.put(keys("robot/r1/pose"), b'{"robot": "r1", "seq": "oops"}')
+                    pubs.put(keys("robot/r1/state"), b"\xff not json")
+                    pubs.put(keys("no/such/key"), b"{}")
+                if i == len(stream) - 1:
+                    token.undeclare()
+                    time.sleep(0.2)
+                pubs.put(keys(key), m.encode(msg))
+            assert proc.wait(timeout=20) == 0, proc.stderr.read()
+    finally:
+        stop_process(proc)
+    assert "Traceback" not in proc.stderr.read()
+    got = list(rrd.read_messages(out))
+    assert len(got) == len(stream)
+    assert [k for k, _ in got] == [k for k, _ in stream]
+    assert got == stream
+    # the exact bytes, not just equal values
+    assert [p for _, _, p in rrd.read_payloads(out)] == [m.encode(msg) for _, msg in stream]
+    alive = rrd.read_liveliness(out)
+    changes = [(a.role, a.ident, a.alive) for a in alive if a.role == "agent"]
+    assert changes == [("agent", "r9", True), ("agent", "r9", False)]
+    assert ("recorder", "recorder", True) in [(a.role, a.ident, a.alive) for a in alive]
+
+    rerun_cli = shutil.which("rerun") or ""
+    cmd = [rerun_cli] if rerun_cli else [sys.executable, "-m", "rerun"]
+    stats = subprocess.run([*cmd, "rrd", "stats", str(out)], capture_output=True, text=True,
+                           timeout=60)
+    assert stats.returncode == 0, stats.stderr
+    assert "chunk" in (stats.stdout + stats.stderr).lower()
+
+    inspect = subprocess.run([sys.executable, "-m", "swarm.cli", "inspect", str(out)],
+                             capture_output=True, text=True, timeout=60)
+    assert inspect.returncode == 0, inspect.stderr
+    text = inspect.stdout
+    assert "robots: 2 (r1, r2)" in text
+    assert "sim duration: 0.50 s over 5 ticks" in text
+    assert "  robot/*/pose: 10" in text
+    assert "  r1: 1" in text and "  fleet: 1" in text
+    assert "collisions: 1" in text and "r1-r2" in text
+    assert "  r1 by operator: 1" in text
+
+
+@pytest.mark.parametrize("rate_hz", [200, 500])  # dt 0.1 s: 20x and 50x real time
+def test_sigkill_loses_at_most_one_second_of_sim_time(router: str, tmp_path: Path,
+                                                      rate_hz: int) -> None:
+    out = tmp_path / "killed.rrd"
+    keys = bus.Keys(SESSION)
+    proc = start_recorder(router, out)
+    published: list[m.Tick] = []
+    try:
+        with bus.open_session(bus.BusOptions(connect=(router,), session=SESSION)) as session:
+            wait_alive(session, keys, "recorder")
+            pubs = bus.Publishers(session)
+            start = time.monotonic()
+            kill_at = 3 * rate_hz  # 3 s of wall time
+            for k in range(1, kill_at + 2):
+                if k == kill_at:
+                    os.kill(proc.pid, signal.SIGKILL)
+                    proc.wait(timeout=10)
+                    break
+                tick = m.Tick(seq=k, t_s=round(0.1 * k, 6), dt_s=0.1, mode="lockstep")
+                pubs.put(keys.clock, m.encode(tick))
+                pubs.put(keys.robot("r1", "state"), m.encode(m.RobotState(
+                    robot="r1", seq=k, t_s=tick.t_s, mode="moving", paused_by="",
+                    policy="none", goal="p1", remaining_m=1.0)))
+                published.append(tick)
+                delay = start + k / rate_hz - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+    finally:
+        stop_process(proc)
+    assert proc.returncode == -signal.SIGKILL
+    ticks = [msg for _, msg in rrd.read_messages(out) if isinstance(msg, m.Tick)]
+    assert ticks, "nothing recovered"
+    assert ticks == published[:len(ticks)]  # nothing earlier is lost, in order
+    lost_s = published[-1].t_s - ticks[-1].t_s
+    print(f"SIGKILL at {rate_hz} ticks/s after {len(published)} ticks "
+          f"({time.monotonic() - start:.1f} s): recovered {len(ticks)}, "
+          f"lost {lost_s:.1f} s of sim time")
+    assert lost_s <= 1.0
+
+
+@pytest.mark.parametrize("content", [None, b"", b"garbage, not a recording", b"RRF2\x00"])
+def test_bad_files_are_value_errors(tmp_path: Path, content: bytes | None) -> None:
+    path = tmp_path / "bad.rrd"
+    if content is not None:
+        path.write_bytes(content)
+    with pytest.raises(ValueError, match=r"^recording .*bad\.rrd: "):
+        list(rrd.read_messages(path))
+
+
+def test_truncated_tail_reads_complete_frames(router: str, tmp_path: Path) -> None:
+    """A file cut in the middle of a frame (a crash mid-write) reads up to the cut."""
+    out = tmp_path / "game.rrd"
+    keys = bus.Keys(SESSION)
+    proc = start_recorder(router, out)
+    try:
+        with bus.open_session(bus.BusOptions(connect=(router,), session=SESSION)) as session:
+            wait_alive(session, keys, "recorder")
+            pubs = bus.Publishers(session)
+            for k in range(1, 301):
+                pubs.put(keys.clock, m.encode(m.Tick(seq=k, t_s=k * 0.1, dt_s=0.1,
+                                                     mode="lockstep")))
+                if k % 50 == 0:
+                    time.sleep(0.1)  # several flushes, so several frames
+            pubs.put(keys.event, m.encode(m.Event(kind="game_end", t_s=30.0)))
+            assert proc.wait(timeout=20) == 0
+    finally:
+        stop_process(proc)
+    whole = [msg for _, msg in rrd.read_messages(out)]
+    assert len(whole) == 301
+    data = out.read_bytes()
+    cut = tmp_path / "cut.rrd"
+    cut.write_bytes(data[:len(data) // 3])  # the footer (index) is the last ~40 %
+    part = [msg for _, msg in rrd.read_messages(cut)]
+    assert 0 < len(part) < len(whole)
+    assert part == whole[:len(part)]
+
+
+def test_cli_errors_and_replay_command(tmp_path: Path) -> None:
+    env = dict(os.environ)
+    run = [sys.executable, "-m", "swarm.cli"]
+    missing = subprocess.run([*run, "inspect", str(tmp_path / "none.rrd")], capture_output=True,
+                             text=True, timeout=60, env=env)
+    assert missing.returncode == 2
+    assert missing.stderr.strip().endswith("none.rrd: no such file")
+    assert "Traceback" not in missing.stderr
+    bad = subprocess.run([*run, "record", "--out", str(tmp_path / "x.txt")],
+                         capture_output=True, text=True, timeout=60)
+    assert bad.returncode == 2 and "expected a .rrd file name" in bad.stderr
+    rec = tmp_path / "r.rrd"
+    rec.write_bytes(b"x")
+    dry = subprocess.run([*run, "replay", "--dry-run", str(rec)], capture_output=True,
+                         text=True, timeout=60)
+    assert dry.returncode == 0
+    assert dry.stdout.split()[-1] == str(rec)
+    assert "rerun" in dry.stdout
+
+
+def test_sigterm_finalizes_and_a_missing_viewer_does_not_block(router: str,
+                                                               tmp_path: Path) -> None:
+    from conftest import free_port
+
+    out = tmp_path / "term.rrd"
+    keys = bus.Keys(SESSION)
+    nowhere = f"rerun+http://127.0.0.1:{free_port()}/proxy"
+    proc = start_recorder(router, out, "--viewer", nowhere)
+    try:
+        with bus.open_session(bus.BusOptions(connect=(router,), session=SESSION)) as session:
+            wait_alive(session, keys, "recorder")
+            pubs = bus.Publishers(session)
+            ticks = [m.Tick(seq=k, t_s=k * 0.05, dt_s=0.05, mode="realtime") for k in range(100)]
+            for tick in ticks:
+                pubs.put(keys.clock, m.encode(tick))
+                time.sleep(0.002)
+            time.sleep(0.3)
+            proc.send_signal(signal.SIGTERM)
+            assert proc.wait(timeout=30) == 0
+    finally:
+        stop_process(proc)
+    assert rrd._complete_length(out) is None  # whole file, footer included
+    assert [msg for _, msg in rrd.read_messages(out)] == ticks
