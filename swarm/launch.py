@@ -106,7 +106,13 @@ class PlayOptions:
     dt_s: float = 0.1
     session: str = "default"
     router: str | None = None  # an endpoint: join that router instead of starting one
-    extra_world: tuple[str, ...] = ()
+    record: str | None = None  # .rrd file
+    viewer: str | None = None  # spawn or URL, with record
+    tracker: str | None = None  # a tracker --source, e.g. synthetic
+    tracker_scale: float = 0.5
+    operator: str | None = None  # web or scripted:NAME
+    port: int = 8080
+    mined: str | None = None  # the policy file the console's m key uses
 
 
 def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
@@ -116,6 +122,10 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
         game = game.with_robots(o.robots)
     ids = [r.id for r in game.robots]
     team = policies.parse_team(o.policy, ids)
+    if o.operator not in (None, "web") and not o.operator.startswith("scripted:"):
+        raise ValueError(f"--operator {o.operator}: expected web or scripted:PERSONA")
+    if o.viewer and not o.record:
+        raise ValueError("--viewer goes with --record FILE.rrd")
     common = ["--session", o.session]
     flags = ["-v"] * verbose
     children = Children()
@@ -133,15 +143,40 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
                 endpoint = o.router
             connect = ["--connect", endpoint, *common]
             game_args = ["--config", o.config] + (["--robots", str(o.robots)] if o.robots else [])
+            wait_for = []
+            if o.record:
+                wait_for.append("recorder")
+                children.start("recorder", "recorder", [
+                    *flags, "record", "--out", o.record, "--config", o.config, *connect,
+                    *(["--viewer", o.viewer] if o.viewer else [])])
+            if o.tracker:
+                wait_for.append("tracker")
+                children.start("tracker", "tracker", [
+                    *flags, "tracker", "--source", o.tracker, "--config", o.config,
+                    "--seed", str(o.seed), "--scale", str(o.tracker_scale), *connect])
+            if o.operator == "web":
+                children.start("operator", "web", [
+                    *flags, "operator", "--port", str(o.port), "--config", o.config,
+                    *(["--mined", o.mined] if o.mined else []), *connect])
+                print(f"clickswarm: console at http://127.0.0.1:{o.port}/", file=sys.stderr,
+                      flush=True)
+            elif o.operator is not None:
+                persona = o.operator.removeprefix("scripted:")
+                wait_for.append(f"operator:scripted-{persona}")
+                children.start("operator", f"scripted-{persona}", [
+                    *flags, "operator", "--scripted", persona, "--seed", str(o.seed),
+                    "--config", o.config, *connect])
             world = children.start("world", "world", [
                 *flags, "world", *game_args, "--mode", o.mode, "--seed", str(o.seed),
                 "--dt", str(o.dt_s), "--max-sim-time", str(o.max_sim_time_s),
-                "--summary", str(summary_file), *o.extra_world, *connect])
+                "--summary", str(summary_file), *connect,
+                *(f"--wait-for={w}" for w in wait_for)])
             pids = {}
+            pose_source = ["--pose-source", "tracker"] if o.tracker else []
             for robot in ids:
                 pids[robot] = children.start("agent", robot, [
                     *flags, "agent", "--id", robot, *game_args, "--policy", team[robot],
-                    "--seed", str(o.seed), *connect]).pid
+                    "--seed", str(o.seed), *pose_source, *connect]).pid
             while world.exitcode is None:
                 crash = children.crashed()
                 if crash is not None:
@@ -174,7 +209,9 @@ def format_summary(s: dict[str, Any]) -> str:
 
 def _play_command(args: argparse.Namespace) -> int:
     options = PlayOptions(args.config, args.robots, args.policy, args.seed, args.mode,
-                          args.max_sim_time, args.dt, args.session, args.router)
+                          args.max_sim_time, args.dt, args.session, args.router, args.record,
+                          args.viewer, args.tracker, args.tracker_scale, args.operator,
+                          args.port, args.mined)
     try:
         summary = play(options, args.verbose)
     except KeyboardInterrupt:
@@ -204,5 +241,16 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--session", default="default", help="session name on the bus")
     p.add_argument("--router", metavar="ENDPOINT",
                    help="join this router instead of starting one (e.g. tcp/127.0.0.1:7447)")
+    p.add_argument("--record", metavar="FILE.rrd", help="record the game with rerun")
+    p.add_argument("--viewer", metavar="spawn|URL", help="with --record: also stream to a "
+                   "rerun viewer (spawn one, or a URL such as rerun+http://127.0.0.1:9876/proxy)")
+    p.add_argument("--tracker", metavar="SOURCE", help="steer by the camera tracker's poses: "
+                   "synthetic, video:PATH or device:N")
+    p.add_argument("--tracker-scale", type=float, default=0.5,
+                   help="tracker frame scale for synthetic frames (default 0.5)")
+    p.add_argument("--operator", metavar="web|scripted:PERSONA",
+                   help="a web console a person plays in, or a scripted player")
+    p.add_argument("--port", type=int, default=8080, help="web console port (default 8080)")
+    p.add_argument("--mined", metavar="FILE", help="policy file for the console's m key")
     p.add_argument("--json", action="store_true", help="end with the summary as one JSON line")
     p.set_defaults(func=_play_command)

@@ -59,7 +59,7 @@ class WorldOptions:
     dt_s: float = 0.1
     max_sim_time_s: float = 600.0
     seed: int = 0
-    wait_for: tuple[str, ...] = ()  # "tracker", "operator:ID"
+    wait_for: tuple[str, ...] = ()  # "tracker", "operator:ID" (every tick), "recorder" (start)
     summary: str | None = None
 
     def __post_init__(self) -> None:
@@ -70,8 +70,9 @@ class WorldOptions:
         if not self.max_sim_time_s > 0:
             raise ValueError(f"--max-sim-time {self.max_sim_time_s}: expected > 0")
         for w in self.wait_for:
-            if w != "tracker" and not (w.startswith("operator:") and len(w) > 9):
-                raise ValueError(f"--wait-for {w}: expected tracker or operator:ID")
+            if w not in ("tracker", "recorder") and not (w.startswith("operator:")
+                                                         and len(w) > 9):
+                raise ValueError(f"--wait-for {w}: expected tracker, recorder or operator:ID")
 
 
 @dataclass
@@ -145,8 +146,8 @@ class World:
                 robot.alive = True
             elif not up and robot.alive:
                 self._lose(ident, "liveliness token gone")
-        elif role in ("tracker", "operator"):
-            name = "tracker" if role == "tracker" else f"operator:{ident}"
+        elif role in ("tracker", "operator", "recorder"):
+            name = f"operator:{ident}" if role == "operator" else role
             (self.alive_others.add if up else self.alive_others.discard)(name)
 
     def pump(self, until: Callable[[], bool], timeout_s: float) -> bool:
@@ -219,7 +220,7 @@ class World:
         robots_done = all(s.lost or (s.state is not None and s.state.seq >= seq)
                           for s in self.robots.values())
         others_done = all(self.acks.get(w, -1) >= seq for w in self.options.wait_for
-                          if w in self.alive_others)
+                          if w in self.alive_others and w != "recorder")
         return robots_done and others_done
 
     def referee(self) -> None:
@@ -354,8 +355,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--dt", type=float, default=0.1, help="tick length in sim seconds")
     p.add_argument("--max-sim-time", type=float, default=600.0, help="end the game at S sim s")
     p.add_argument("--seed", type=int, default=0, help="recorded in the summary")
-    p.add_argument("--wait-for", action="append", default=[], metavar="tracker|operator:ID",
-                   help="also wait for this process each tick in lockstep")
+    p.add_argument("--wait-for", action="append", default=[],
+                   metavar="tracker|operator:ID|recorder",
+                   help="wait for this process to join; in lockstep also wait for the tracker's "
+                   "and scripted operators' report each tick")
     p.add_argument("--summary", metavar="FILE", help="write the game summary JSON here")
     bus.add_bus_arguments(p)
     p.set_defaults(func=lambda a: main(

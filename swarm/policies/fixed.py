@@ -29,6 +29,7 @@ from swarm.policies import Decision, Observation, register
 from swarm.policies.geometry import alteration_cost
 
 RANGE_M = 0.35
+HYSTERESIS_M = 0.02  # a meeting ends beyond RANGE_M + this, so pose noise cannot flicker it
 REPLY_TIMEOUT_S = 0.5
 STILL_S = 3.0
 
@@ -65,7 +66,8 @@ class FixedRange:
                     send.append(self._message(obs, other, "clear", meeting.my_key))
             self.meetings.clear()
             return Decision(True, send=tuple(send))
-        near = {r: n for r, n in obs.others.items() if n.active and obs.range_to(n) < self.range_m}
+        near = {r: n for r, n in obs.others.items() if n.active and obs.range_to(n) < (
+            self.range_m + HYSTERESIS_M if r in self.meetings else self.range_m)}
         for other in [r for r in self.meetings if r not in near]:
             meeting = self.meetings.pop(other)
             if meeting.yielded:
