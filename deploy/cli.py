@@ -1,0 +1,29 @@
+"""``clickswarm deploy``: a mined policy.json as JSON, Python or C code (paper, section 3.3)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def add_commands(subparsers: argparse._SubParsersAction) -> None:
+    p = subparsers.add_parser(
+        "deploy", help="export a mined policy as dependency-free code",
+        description="Write the mined decision tree as nested if/else code (Python or C) or as "
+                    "a minimal JSON policy, and print its footprint.")
+    p.add_argument("policy", type=Path, help="policy.json written by `clickswarm mine`")
+    p.add_argument("--lang", choices=("json", "python", "c"), default="json")
+    p.add_argument("--out", type=Path, required=True, help="file to write")
+    p.set_defaults(func=run_deploy)
+
+
+def run_deploy(args: argparse.Namespace) -> int:
+    from deploy.export import export
+    from deploy.tree import MinedTree
+
+    tree = MinedTree.load(args.policy)
+    result = export(tree, args.lang, origin=args.policy.name)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(result.code, encoding="utf-8")
+    print(f"{args.out}: {result.footprint()}")
+    return 0

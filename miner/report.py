@@ -1,0 +1,223 @@
+"""The miner's outputs: policy.json, report.md, range.png and train.arff.
+
+They follow the paper's section 4: Table 1 (training and stratified 10-fold
+cross-validation: correct classifications, kappa, root mean squared error and
+the cross-validation confusion matrix), the tree as rules (Fig. 3, printed the
+way WEKA prints a J48/C4.5 tree), Table 4 (the minimum action range against the
+fixed policy's 35 cm) and Fig. 7 (range per exemplar in training-set order,
+clicks as red circles, the minimum action range as a blue line). train.arff is
+exactly the training set, so WEKA's J48 can be run on the same data.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import platform
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from deploy.tree import CLASSES, DESCRIPTIONS, FEATURES, FORMAT, FORMAT_VERSION, UNITS
+from miner.train import Result, Scores
+from miner.vectors import Dataset
+
+FIXED_RANGE_CM = 35.0
+
+
+@dataclass(frozen=True)
+class Source:
+    """A recording the training set came from."""
+
+    path: str
+    sha256: str | None = None
+    ticks: int = 0
+    clicks: int = 0
+    fleet_commands: int = 0
+
+    def as_dict(self) -> dict:
+        return {"path": self.path, "sha256": self.sha256, "ticks": self.ticks,
+                "clicks": self.clicks, "fleet_commands_excluded": self.fleet_commands}
+
+
+def sha256_file(path: str | Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def min_action_range_cm(ds: Dataset) -> float:
+    return float(ds.X[ds.y == 1, 0].min())
+
+
+def tree_arrays(result: Result) -> dict:
+    t = result.tree.tree_
+    value = t.value[:, 0, :]
+    counts = np.rint(value * t.weighted_n_node_samples[:, None]).astype(np.int64)
+    return {"children_left": t.children_left.tolist(), "children_right": t.children_right.tolist(),
+            "feature": t.feature.tolist(), "threshold": [float(v) for v in t.threshold],
+            "value": counts.tolist(), "class": value.argmax(axis=1).tolist()}
+
+
+def policy_doc(result: Result, ds: Dataset, sources: Sequence[Source],
+               operator: str | None) -> dict:
+    import sklearn
+
+    t = result.tree.tree_
+    return {
+        "format": FORMAT, "version": FORMAT_VERSION,
+        "operator": operator,
+        "features": [{"name": f, "unit": UNITS[f], "description": DESCRIPTIONS[f]}
+                     for f in FEATURES],
+        "classes": list(CLASSES),
+        "tree": tree_arrays(result),
+        "footprint": {"nodes": int(t.node_count), "leaves": int(t.n_leaves),
+                      "depth": int(t.max_depth)},
+        "training": {"algorithm": "sklearn DecisionTreeClassifier(criterion='entropy'), "
+                                  "cost-complexity pruning chosen by stratified CV",
+                     "params": result.params, "instances": len(ds),
+                     "actions": int(ds.y.sum()), "clicks": ds.clicks,
+                     "state_vectors": ds.candidates},
+        "sources": [s.as_dict() for s in sources],
+        "libraries": {"python": platform.python_version(), "numpy": np.__version__,
+                      "scikit-learn": sklearn.__version__},
+        "metrics": {"training": result.training.as_dict(),
+                    "cross_validation": {**result.cross_validation.as_dict(),
+                                         "folds": result.folds, "stratified": True,
+                                         "nested_pruning_choice": result.nested},
+                    "min_action_range_cm": min_action_range_cm(ds),
+                    "fixed_policy_range_cm": FIXED_RANGE_CM},
+    }
+
+
+def tree_rules(doc: dict) -> str:
+    """The tree as WEKA prints a J48 tree: ``feature <= t`` lines, ``class (n/errors)`` leaves."""
+    tree, names, classes = doc["tree"], [f["name"] for f in doc["features"]], doc["classes"]
+    lines: list[str] = []
+
+    def leaf(node: int) -> str:
+        counts = tree["value"][node]
+        cls = tree["class"][node]
+        n, wrong = sum(counts), sum(counts) - counts[cls]
+        return f"{classes[cls]} ({n}/{wrong})" if wrong else f"{classes[cls]} ({n})"
+
+    def walk(node: int, depth: int) -> None:
+        if tree["children_left"][node] == -1:
+            if depth == 0:
+                lines.append(f": {leaf(node)}")
+            return
+        name, thr = names[tree["feature"][node]], tree["threshold"][node]
+        for op, child in (("<=", tree["children_left"][node]),
+                          (">", tree["children_right"][node])):
+            head = "|   " * depth + f"{name} {op} {thr:.4g}"
+            if tree["children_left"][child] == -1:
+                lines.append(f"{head}: {leaf(child)}")
+            else:
+                lines.append(head)
+                walk(child, depth + 1)
+
+    walk(0, 0)
+    return "\n".join(lines)
+
+
+def _table1(training: Scores, cv: Scores, folds: int, nested: bool) -> list[str]:
+    return [
+        "| | training | cross-validation |",
+        "|---|---:|---:|",
+        f"| correct classifications | {training.correct_pct:.2f} % | {cv.correct_pct:.2f} % |",
+        f"| Kappa statistic | {training.kappa:.2f} | {cv.kappa:.2f} |",
+        f"| root mean squared error | {training.rmse:.2f} | {cv.rmse:.2f} |",
+        "",
+        f"Confusion matrix (stratified {folds}-fold cross-validation"
+        f"{', pruning chosen again inside each fold' if nested else ''}):",
+        "",
+        "| classified as → | no action | action |",
+        "|---|---:|---:|",
+        f"| no action | {cv.confusion[0][0]} | {cv.confusion[0][1]} |",
+        f"| action | {cv.confusion[1][0]} | {cv.confusion[1][1]} |",
+    ]
+
+
+def report_md(doc: dict, result: Result, title: str) -> str:
+    m, tr = doc["metrics"], doc["training"]
+    fp = doc["footprint"]
+    lines = [
+        f"# Mined policy: {title}",
+        "",
+        f"{tr['instances']} instances ({tr['actions']} action, "
+        f"{tr['instances'] - tr['actions']} no action) from {tr['clicks']} clicks in "
+        f"{len(doc['sources'])} recording(s); {tr['state_vectors']} state vectors before "
+        "balancing.",
+        "",
+        "| recording | sha256 | ticks | clicks | fleet commands (excluded) |",
+        "|---|---|---:|---:|---:|",
+    ]
+    for s in doc["sources"]:
+        sha = (s["sha256"] or "-")[:12]
+        lines.append(f"| {Path(s['path']).name} | {sha} | {s['ticks']} | {s['clicks']} | "
+                     f"{s['fleet_commands_excluded']} |")
+    lines += ["", "## Table 1: training and cross-validation", ""]
+    lines += _table1(result.training, result.cross_validation, result.folds, result.nested)
+    lines += [
+        "", "## Table 4: minimum action range", "",
+        "| policy | minimum action range (cm) |", "|---|---:|",
+        f"| {title} | {m['min_action_range_cm']:.2f} |",
+        f"| fixed-range policy (section 5) | {m['fixed_policy_range_cm']:.2f} |",
+        "", "## The tree as rules (Fig. 3)", "",
+        f"Pruning chosen by stratified cross-validation: ccp_alpha = "
+        f"{tr['params']['ccp_alpha']:.4g}, min_samples_leaf = "
+        f"{tr['params']['min_samples_leaf']}; {fp['nodes']} nodes, {fp['leaves']} leaves, "
+        f"depth {fp['depth']}.",
+        "", "```", tree_rules(doc), "```", "",
+        "Range per exemplar (Fig. 7): range.png. Training set for WEKA J48: train.arff.", "",
+    ]
+    return "\n".join(lines)
+
+
+def train_arff(ds: Dataset, relation: str = "clickswarm-train") -> str:
+    lines = [f"@relation {relation}", ""]
+    lines += [f"@attribute {f} numeric" for f in FEATURES]
+    lines += ["@attribute clicked {" + ",".join(CLASSES) + "}", "", "@data"]
+    for row, label in zip(ds.X.tolist(), ds.y.tolist(), strict=True):
+        lines.append(",".join(repr(float(v)) for v in row) + "," + CLASSES[label])
+    return "\n".join(lines) + "\n"
+
+
+def range_png(ds: Dataset, path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 3.5), dpi=100)
+    idx = np.arange(len(ds))
+    ax.plot(idx, ds.X[:, 0], color="0.6", lw=0.8, label="range")
+    act = ds.y == 1
+    ax.scatter(idx[act], ds.X[act, 0], s=28, facecolors="none", edgecolors="red",
+               label="action (click)")
+    ax.axhline(min_action_range_cm(ds), color="blue", label="minimum action range")
+    ax.axhline(FIXED_RANGE_CM, color="0.3", ls="--", lw=0.8, label="fixed policy 35 cm")
+    ax.set_xlabel("exemplar (training-set order)")
+    ax.set_ylabel("range (cm)")
+    ax.set_title(f"Range and action values in training data: {title}")
+    ax.legend(loc="upper right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def write_outputs(out: Path, result: Result, ds: Dataset, sources: Sequence[Source],
+                  operator: str | None) -> dict:
+    """Write the four outputs into ``out``; return the policy document."""
+    out.mkdir(parents=True, exist_ok=True)
+    title = operator or "all operators"
+    doc = policy_doc(result, ds, sources, operator)
+    (out / "policy.json").write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
+    (out / "report.md").write_text(report_md(doc, result, title), encoding="utf-8")
+    (out / "train.arff").write_text(train_arff(ds), encoding="utf-8")
+    range_png(ds, out / "range.png", title)
+    return doc

@@ -1,0 +1,120 @@
+"""State vectors and the balanced training set (the paper's section 3.2).
+
+For every tick and unordered robot pair there are two vectors, one per robot:
+``<range_cm, theta_rad, vx_cmps, vy_cmps, hx_cm, hy_cm, clicked>`` (distance,
+bearing to the other robot in the arena frame, own velocity, own vector to its
+next waypoint, and whether the operator clicked this robot at this tick).
+
+Balancing, as the paper: a click on robot r at tick k gives one action vector
+per other robot (r's vector against each of them); for every click two no-click
+vectors are drawn "at regular intervals in the log file", so the set is
+balanced for three robots and spread through the game; no vector comes from a
+collision state (the pair closer than two radii, or a collision event).
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from deploy.tree import FEATURES
+from miner.game import COLLISION_RANGE_M, Game
+
+log = logging.getLogger(__name__)
+
+NO_CLICK_PER_CLICK = 2
+
+
+@dataclass
+class Dataset:
+    """A training set: rows of ``FEATURES``, label 1 = action (click), and where each came from."""
+
+    X: np.ndarray            # (n, 6) float64
+    y: np.ndarray            # (n,) int 0/1
+    game: np.ndarray         # (n,) index into sources
+    seq: np.ndarray          # (n,) tick number
+    t_s: np.ndarray          # (n,) world time
+    robot: list[str]
+    other: list[str]
+    sources: list[str]
+    candidates: int = 0      # state vectors built (all ticks, all pairs) before balancing
+    clicks: int = 0          # clicks that gave at least one action vector
+
+    def __len__(self) -> int:
+        return len(self.y)
+
+
+def pair_vectors(game: Game) -> tuple[np.ndarray, np.ndarray, list[tuple[int, int]]]:
+    """All state vectors of a game: X (T, P, 6) and valid (T, P) over ordered pairs."""
+    R = len(game.robots)
+    pairs = [(r, o) for r in range(R) for o in range(R) if o != r]
+    T = len(game.seq)
+    if not pairs:
+        return np.zeros((T, 0, len(FEATURES))), np.zeros((T, 0), dtype=bool), pairs
+    r_idx = np.array([p[0] for p in pairs])
+    o_idx = np.array([p[1] for p in pairs])
+    own, other = game.pos_m[:, r_idx], game.pos_m[:, o_idx]
+    d = other - own
+    X = np.empty((T, len(pairs), len(FEATURES)))
+    X[..., 0] = 100.0 * np.hypot(d[..., 0], d[..., 1])
+    X[..., 1] = np.arctan2(d[..., 1], d[..., 0])
+    X[..., 2:4] = 100.0 * game.vel_mps[:, r_idx]
+    X[..., 4:6] = 100.0 * (game.wp_m[:, r_idx] - own)
+    valid = game.have[:, r_idx] & game.have[:, o_idx] & (X[..., 0] >= 100.0 * COLLISION_RANGE_M)
+    for i, a, b in game.collisions:
+        for p, (r, o) in enumerate(pairs):
+            if {r, o} == {a, b}:
+                valid[i, p] = False
+    for i in game.collision_ticks:
+        valid[i, :] = False
+    return X, valid, pairs
+
+
+def training_set(games: Sequence[Game], operator: str | None = None) -> Dataset:
+    """The balanced training set of ``games`` for one operator's clicks (None: everyone's)."""
+    parts = [_game_rows(g, k, operator) for k, g in enumerate(games)]
+    rows = [r for part in parts for r in part[0]]
+    X = np.array([r[0] for r in rows], dtype=np.float64).reshape(-1, len(FEATURES))
+    return Dataset(
+        X=X, y=np.array([r[1] for r in rows], dtype=np.int64),
+        game=np.array([r[2] for r in rows], dtype=np.int64),
+        seq=np.array([r[3] for r in rows], dtype=np.int64),
+        t_s=np.array([r[4] for r in rows], dtype=np.float64),
+        robot=[r[5] for r in rows], other=[r[6] for r in rows],
+        sources=[g.source for g in games],
+        candidates=sum(p[1] for p in parts), clicks=sum(p[2] for p in parts))
+
+
+def _game_rows(game: Game, k: int, operator: str | None) -> tuple[list[tuple], int, int]:
+    X, valid, pairs = pair_vectors(game)
+    by_robot: dict[int, list[int]] = {}
+    for p, (r, _) in enumerate(pairs):
+        by_robot.setdefault(r, []).append(p)
+    clicked_any = np.zeros(game.have.shape, dtype=bool)
+    for c in game.clicks:
+        clicked_any[c.tick, c.robot] = True
+    mine = sorted({(c.tick, c.robot) for c in game.clicks
+                   if operator is None or c.issued_by == operator})
+    picked: list[tuple[int, int, int]] = []       # (tick, pair, label)
+    clicks = 0
+    for i, r in mine:
+        got = [(i, p, 1) for p in by_robot.get(r, []) if valid[i, p]]
+        clicks += bool(got)
+        picked += got
+    r_of_pair = np.array([r for r, _ in pairs], dtype=np.int64)
+    free = valid & ~clicked_any[:, r_of_pair] if pairs else valid
+    cand = np.flatnonzero(free.ravel())            # (tick, pair) in time order
+    n = NO_CLICK_PER_CLICK * clicks
+    if n > len(cand):
+        log.warning("%s: only %d no-click vectors for %d clicks", game.source, len(cand), clicks)
+        n = len(cand)
+    if n:
+        chosen = cand[((np.arange(n) + 0.5) * len(cand) / n).astype(np.int64)]
+        picked += [(int(c) // len(pairs), int(c) % len(pairs), 0) for c in chosen]
+    picked.sort()
+    rows = [(X[i, p], label, k, int(game.seq[i]), float(game.t_s[i]),
+             game.robots[pairs[p][0]], game.robots[pairs[p][1]]) for i, p, label in picked]
+    return rows, int(X.shape[0] * X.shape[1]), clicks
