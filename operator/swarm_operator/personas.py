@@ -1,0 +1,258 @@
+"""Scripted operators: models of the paper's human players (section 3.1, Table 4).
+
+A persona watches the team from above, as a person at the console does, and
+pauses a robot when two robots are about to collide, then resumes it when the
+danger has passed. Like a person it
+
+- perceives with noise (Gaussian error on positions and velocities, drawn from
+  a seeded ``numpy.random.Generator``, so a game is reproducible for a seed);
+- reacts late: an action decided from what it saw at world time ``t`` is sent
+  at ``t + reaction_s``;
+- attends to one robot at a time: while a decided action waits for its
+  reaction time, it decides nothing else.
+
+Danger is judged by the closest approach of two robots moving at constant
+velocity within a horizon (the same test a person does by eye). The personas
+differ in what velocity they see:
+
+- ``ranger`` (player #1): range and closing velocity; it watches only pairs
+  within arm's reach (``watch_m``) and extrapolates the measured velocities.
+- ``header`` (player #2, whose tree split on ``headingY``): the heading to each
+  robot's next waypoint (``wp_x_m, wp_y_m`` in RobotState) at top speed, with a
+  longer horizon and no range gate.
+
+Everything here is pure: :meth:`ScriptedPlayer.step` takes what a tick shows
+and returns the Commands to send, so it is tested without a bus.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from swarm.arena import ROBOT_RADIUS_M, TOP_SPEED_MPS
+from swarm.messages import Command, Pose, RobotState
+
+OPENING_GAP_M = 2 * ROBOT_RADIUS_M + 0.03  # a robot moving away from this close may go
+
+
+@dataclass(frozen=True)
+class Persona:
+    name: str
+    description: str
+    motion: Literal["velocity", "heading"]
+    reaction_s: float
+    position_noise_m: float
+    velocity_noise_mps: float
+    horizon_s: float
+    danger_m: float  # pause when the predicted closest approach is below this
+    clear_m: float  # resume when the predicted closest approach is above this
+    watch_m: float = math.inf  # only pairs closer than this are watched
+    patience_s: float = 30.0  # a deadlock of its own pauses is broken after this
+
+    def __post_init__(self) -> None:
+        if not (0.0 <= self.reaction_s and 0.0 < self.danger_m < self.clear_m
+                and self.horizon_s > 0.0):
+            raise ValueError(f"persona {self.name}: expected reaction_s >= 0, horizon_s > 0 "
+                             f"and 0 < danger_m < clear_m")
+
+
+PERSONAS: dict[str, Persona] = {
+    p.name: p for p in (
+        Persona("ranger", "watches range and closing velocity of nearby pairs (player #1)",
+                motion="velocity", reaction_s=0.4, position_noise_m=0.01,
+                velocity_noise_mps=0.01, horizon_s=3.0, danger_m=0.18, clear_m=0.24,
+                watch_m=0.7),
+        Persona("header", "watches each robot's heading to its next waypoint (player #2)",
+                motion="heading", reaction_s=0.6, position_noise_m=0.015,
+                velocity_noise_mps=0.0, horizon_s=4.5, danger_m=0.19, clear_m=0.25),
+    )
+}
+
+
+def get_persona(name: str) -> Persona:
+    """A persona by name; ``scripted:NAME`` is accepted too."""
+    bare = name.removeprefix("scripted:")
+    if bare not in PERSONAS:
+        raise ValueError(f"persona {name!r}: expected one of "
+                         + ", ".join(f"scripted:{n}" for n in PERSONAS))
+    return PERSONAS[bare]
+
+
+@dataclass(frozen=True)
+class Seen:
+    """One robot as the persona perceives it at one moment."""
+
+    robot: str
+    x_m: float
+    y_m: float
+    vx_mps: float  # its motion now (zero when paused or done)
+    vy_mps: float
+    ix_mps: float  # its motion if it were (or stays) free to go
+    iy_mps: float
+    stopped: bool
+
+
+def closest_approach(a: Seen, b: Seen, horizon_s: float, *, a_goes: bool | None = None,
+                     b_goes: bool | None = None) -> tuple[float, float]:
+    """(distance, time) of the closest approach within the horizon at constant velocity.
+
+    ``a_goes=True`` uses a's intended motion, ``False`` holds it still, ``None`` its
+    motion now."""
+    def vel(s: Seen, goes: bool | None) -> tuple[float, float]:
+        if goes is None:
+            return s.vx_mps, s.vy_mps
+        return (s.ix_mps, s.iy_mps) if goes else (0.0, 0.0)
+
+    (avx, avy), (bvx, bvy) = vel(a, a_goes), vel(b, b_goes)
+    px, py = a.x_m - b.x_m, a.y_m - b.y_m
+    vx, vy = avx - bvx, avy - bvy
+    vv = vx * vx + vy * vy
+    t = 0.0 if vv < 1e-12 else min(max(-(px * vx + py * vy) / vv, 0.0), horizon_s)
+    return math.hypot(px + vx * t, py + vy * t), t
+
+
+@dataclass
+class _Pending:
+    due_t_s: float
+    view_t_s: float
+    op: Literal["pause", "resume"]
+    robot: str
+
+
+@dataclass
+class ScriptedPlayer:
+    """A persona playing one game: feed it each tick, send what it returns."""
+
+    persona: Persona
+    seed: int = 0
+    issued_by: str = ""
+    rng: np.random.Generator = field(init=False, repr=False)
+    paused: dict[str, float] = field(default_factory=dict)  # robot -> t_s we paused it
+    pending: _Pending | None = None
+    sent: int = 0
+
+    def __post_init__(self) -> None:
+        self.rng = np.random.default_rng(self.seed)
+        self.issued_by = self.issued_by or f"scripted:{self.persona.name}"
+
+    def perceive(self, poses: dict[str, Pose], states: dict[str, RobotState]) -> list[Seen]:
+        p = self.persona
+        seen = []
+        for rid in sorted(poses):
+            pose, state = poses[rid], states.get(rid)
+            ex, ey = self.rng.normal(0.0, p.position_noise_m, 2)
+            evx, evy = self.rng.normal(0.0, p.velocity_noise_mps, 2)
+            x, y = pose.x_m + ex, pose.y_m + ey
+            mode = state.mode if state is not None else "moving"
+            stopped = mode != "moving" or rid in self.paused
+            hx, hy = _heading(x, y, state) if state is not None else (0.0, 0.0)
+            ix, iy = (0.0, 0.0) if mode in ("done", "lost", "idle") else (hx, hy)
+            if stopped:
+                vx = vy = 0.0
+            elif p.motion == "velocity" and math.hypot(pose.vx_mps, pose.vy_mps) > 0.03:
+                vx, vy = pose.vx_mps + evx, pose.vy_mps + evy
+            else:
+                vx, vy = hx, hy
+            seen.append(Seen(rid, x, y, vx, vy, ix, iy, stopped))
+        return seen
+
+    def step(self, t_s: float, poses: dict[str, Pose],
+             states: dict[str, RobotState]) -> list[Command]:
+        """The commands to send at world time ``t_s``, seeing ``poses`` and ``states``."""
+        for rid, since in list(self.paused.items()):
+            st = states.get(rid)
+            if st is not None and (st.mode in ("done", "lost")
+                                   or (st.mode == "moving" and st.t_s > since + 1.0)):
+                del self.paused[rid]  # finished, or someone else resumed it
+        out = []
+        if self.pending is not None and t_s + 1e-9 >= self.pending.due_t_s:
+            out.append(self._issue(self.pending, t_s))
+            self.pending = None
+        if self.pending is None and poses:
+            view_t_s = max((s.t_s for s in states.values()), default=t_s)
+            action = self._decide(self.perceive(poses, states), t_s)
+            if action is not None:
+                op, robot = action
+                self.pending = _Pending(t_s + self.persona.reaction_s, view_t_s, op, robot)
+                if self.persona.reaction_s <= 0.0:
+                    out.append(self._issue(self.pending, t_s))
+                    self.pending = None
+        return out
+
+    def _issue(self, action: _Pending, t_s: float) -> Command:
+        if action.op == "pause":
+            self.paused[action.robot] = t_s
+        else:
+            self.paused.pop(action.robot, None)
+        self.sent += 1
+        return Command(op=action.op, issued_by=self.issued_by, t_s=t_s, robot=action.robot,
+                       view_t_s=action.view_t_s)
+
+    def _decide(self, seen: list[Seen], t_s: float) -> tuple[Literal["pause", "resume"],
+                                                               str] | None:
+        pause = self._most_urgent_pause(seen)
+        if pause is not None:
+            return "pause", pause
+        resume = self._resume(seen, t_s)
+        return ("resume", resume) if resume is not None else None
+
+    def _watched(self, a: Seen, b: Seen) -> bool:
+        return math.hypot(a.x_m - b.x_m, a.y_m - b.y_m) < self.persona.watch_m
+
+    def _most_urgent_pause(self, seen: list[Seen]) -> str | None:
+        p = self.persona
+        best: tuple[float, str] | None = None
+        for i, a in enumerate(seen):
+            for b in seen[i + 1:]:
+                if (a.stopped and b.stopped) or not self._watched(a, b):
+                    continue
+                d, t = closest_approach(a, b, p.horizon_s)
+                if d >= p.danger_m:
+                    continue
+                victim = self._whom_to_pause(a, b)
+                if best is None or t < best[0]:
+                    best = (t, victim)
+        return best[1] if best is not None else None
+
+    def _whom_to_pause(self, a: Seen, b: Seen) -> str:
+        """Of a dangerous pair, pause the moving robot whose stop leaves the wider gap."""
+        if a.stopped or b.stopped:
+            return b.robot if a.stopped else a.robot
+        gap_a, _ = closest_approach(a, b, self.persona.horizon_s, a_goes=False)
+        gap_b, _ = closest_approach(a, b, self.persona.horizon_s, b_goes=False)
+        if abs(gap_a - gap_b) < 0.02:  # as good: the higher id gives way
+            return b.robot
+        return a.robot if gap_a > gap_b else b.robot
+
+    def _resume(self, seen: list[Seen], t_s: float) -> str | None:
+        p = self.persona
+        by_id = {s.robot: s for s in seen}
+        fallback: tuple[float, str] | None = None
+        for rid in sorted(self.paused, key=lambda r: (self.paused[r], r)):
+            me = by_id.get(rid)
+            if me is None:
+                continue
+            others = [o for o in seen if o.robot != rid and self._watched(me, o)]
+            approaches = [closest_approach(me, o, p.horizon_s, a_goes=True) for o in others]
+            gap = min((d for d, _ in approaches), default=math.inf)
+            opening = all(t == 0.0 and d > OPENING_GAP_M for d, t in approaches)
+            if gap > p.clear_m or opening:
+                return rid
+            stuck = all(o.stopped for o in others)
+            if stuck and t_s - self.paused[rid] > p.patience_s and (
+                    fallback is None or gap > fallback[0]):
+                fallback = (gap, rid)
+        return fallback[1] if fallback is not None else None
+
+
+def _heading(x: float, y: float, state: RobotState) -> tuple[float, float]:
+    """Top-speed velocity towards the robot's next waypoint (zero at the waypoint)."""
+    hx, hy = state.wp_x_m - x, state.wp_y_m - y
+    norm = math.hypot(hx, hy)
+    if norm < 0.02:
+        return 0.0, 0.0
+    return TOP_SPEED_MPS * hx / norm, TOP_SPEED_MPS * hy / norm

@@ -1,0 +1,296 @@
+// clickswarm web console: draws the arena from above and turns clicks and keys
+// into actions for the server, which puts them on the bus as Commands.
+"use strict";
+
+(() => {
+  const COLOURS = ["#d62728", "#1f77b4", "#2ca02c", "#9467bd", "#ff7f0e", "#17becf",
+                   "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22"];
+  const MARGIN_PX = 16;
+  const canvas = document.getElementById("arena");
+  const ctx = canvas.getContext("2d");
+  const game = { hello: null, poses: {}, states: {}, paths: {}, visited: new Set(),
+                 collisions: 0, tick: null, t_s: 0, selected: null, sent: [] };
+  let socket = null;
+  let dirty = true;
+
+  // arena metres (x right, y up) <-> canvas pixels
+  function scale() {
+    const a = game.hello.arena;
+    return Math.min((canvas.width - 2 * MARGIN_PX) / a.width_m,
+                    (canvas.height - 2 * MARGIN_PX) / a.height_m);
+  }
+  function toPx(x, y) {
+    return [MARGIN_PX + x * scale(), canvas.height - MARGIN_PX - y * scale()];
+  }
+  function toM(px, py) {
+    return [(px - MARGIN_PX) / scale(), (canvas.height - MARGIN_PX - py) / scale()];
+  }
+  function robotIds() {
+    const ids = game.hello ? [...game.hello.robots] : [];
+    for (const id of Object.keys(game.poses).sort()) if (!ids.includes(id)) ids.push(id);
+    return ids;
+  }
+  function colour(id) { return COLOURS[robotIds().indexOf(id) % COLOURS.length]; }
+  function mode(id) { return game.states[id] ? game.states[id].mode : "unknown"; }
+
+  function send(action) {
+    action.view_t_s = game.t_s;
+    if (socket && socket.readyState === WebSocket.OPEN) socket.send(JSON.stringify(action));
+    else notice("not connected to the console server");
+  }
+  function notice(text) { document.getElementById("notice").textContent = text; }
+  function logLine(text) {
+    const li = document.createElement("li");
+    li.textContent = text;
+    const log = document.getElementById("log");
+    log.prepend(li);
+    while (log.children.length > 50) log.lastChild.remove();
+  }
+
+  function fleetOp() {
+    const ids = robotIds().filter((id) => game.states[id]);
+    const anyMoving = ids.some((id) => mode(id) !== "paused" && mode(id) !== "done");
+    return anyMoving || ids.length === 0 ? "pause" : "resume";
+  }
+
+  function robotAt(px, py) {
+    const reach = Math.max(game.hello.robot_radius_m * scale() * 1.6, 14);
+    let best = null;
+    let bestD = reach;
+    for (const [id, p] of Object.entries(game.poses)) {
+      const [rx, ry] = toPx(p.x_m, p.y_m);
+      const d = Math.hypot(px - rx, py - ry);
+      if (d <= bestD) { best = id; bestD = d; }
+    }
+    return best;
+  }
+
+  canvas.addEventListener("click", (e) => {
+    if (!game.hello) return;
+    const r = canvas.getBoundingClientRect();
+    const px = (e.clientX - r.left) * canvas.width / r.width;
+    const py = (e.clientY - r.top) * canvas.height / r.height;
+    const id = robotAt(px, py);
+    canvas.focus();
+    if (id) { game.selected = id; send({ type: "click", robot: id }); dirty = true; }
+  });
+
+  document.getElementById("fleet").addEventListener("click", (e) => {
+    e.currentTarget.blur();
+    send({ type: "fleet", op: fleetOp() });
+  });
+
+  document.addEventListener("keydown", (e) => {
+    if (!game.hello || e.ctrlKey || e.metaKey || e.altKey) return;
+    const key = e.key.toLowerCase();
+    if (e.key === " " || e.code === "Space") {
+      e.preventDefault();
+      send({ type: "fleet", op: fleetOp() });
+    } else if (/^Digit[1-9]$/.test(e.code)) {
+      const id = robotIds()[Number(e.code.slice(5)) - 1];
+      if (id) { game.selected = id; dirty = true; notice(`selected ${id}`); }
+    } else if ("nftm".includes(key) && key.length === 1) {
+      if (key === "m" && !game.hello.mined) {
+        notice("no mined policy: start the console with --mined FILE");
+        return;
+      }
+      if (e.shiftKey) send({ type: "policy", key, robot: "" });
+      else if (game.selected) send({ type: "policy", key, robot: game.selected });
+      else notice("select a robot first (1-9), or use shift for every robot");
+    }
+  });
+
+  function onMessage(msg) {
+    if (msg.type === "hello") {
+      game.hello = msg;
+      document.getElementById("config").textContent = `config ${msg.config}`;
+      fit();
+    } else if (msg.type === "update") {
+      Object.assign(game.poses, msg.poses);
+      Object.assign(game.states, msg.states);
+      Object.assign(game.paths, msg.paths);
+      game.visited = new Set(msg.visited);
+      game.collisions = msg.collisions;
+      game.tick = msg.tick;
+      game.t_s = msg.t_s;
+      for (const ev of msg.events) {
+        if (ev.kind !== "goal_reached") logLine(`${ev.t_s.toFixed(1)} s ${ev.kind} ${ev.robots.join(" ")}`);
+      }
+    } else if (msg.type === "sent") {
+      const c = msg.command;
+      game.sent.push(msg);
+      logLine(`${c.t_s.toFixed(1)} s you: ${c.op} ${c.robot || "all"} ${c.policy}`);
+      notice("");
+    } else if (msg.type === "notice") {
+      notice(msg.text);
+    }
+    dirty = true;
+  }
+
+  function connect() {
+    socket = new WebSocket(`ws://${location.host}/ws`);
+    socket.onmessage = (e) => onMessage(JSON.parse(e.data));
+    socket.onclose = () => { notice("connection lost; retrying…"); setTimeout(connect, 1000); };
+    socket.onopen = () => notice("");
+  }
+
+  function fit() {
+    const a = game.hello.arena;
+    const w = Math.max(480, Math.min(window.innerWidth - 420, 1200));
+    canvas.width = Math.round(w);
+    canvas.height = Math.round((w - 2 * MARGIN_PX) * a.height_m / a.width_m + 2 * MARGIN_PX);
+    dirty = true;
+  }
+  window.addEventListener("resize", () => { if (game.hello) fit(); });
+
+  function drawArena() {
+    const a = game.hello.arena;
+    const s = scale();
+    game.hello.arena.rooms.forEach((r, i) => {
+      const [x0, y1] = toPx(r[0], r[3]);
+      ctx.fillStyle = i % 2 ? "#ece7dc" : "#f4f1ea";
+      ctx.fillRect(x0, y1, (r[2] - r[0]) * s, (r[3] - r[1]) * s);
+      ctx.fillStyle = "#b8b0a0";
+      ctx.font = "12px system-ui";
+      ctx.fillText(`room ${i + 1}`, x0 + 6, y1 + 16);
+    });
+    ctx.strokeStyle = "#444";
+    ctx.lineCap = "square";
+    ctx.lineWidth = Math.max(2, a.wall_thickness_m * s);
+    for (const w of a.walls) {
+      ctx.beginPath();
+      ctx.moveTo(...toPx(w[0], w[1]));
+      ctx.lineTo(...toPx(w[2], w[3]));
+      ctx.stroke();
+    }
+  }
+
+  function drawPoints() {
+    for (const p of game.hello.points) {
+      const [x, y] = toPx(p.x_m, p.y_m);
+      const seen = game.visited.has(p.id);
+      ctx.strokeStyle = seen ? "#7a9a7a" : "#d01010";
+      ctx.lineWidth = 3;
+      ctx.beginPath();
+      ctx.moveTo(x - 7, y - 7); ctx.lineTo(x + 7, y + 7);
+      ctx.moveTo(x + 7, y - 7); ctx.lineTo(x - 7, y + 7);
+      ctx.stroke();
+      ctx.fillStyle = seen ? "#7a9a7a" : "#a00";
+      ctx.font = "11px system-ui";
+      ctx.fillText(p.id, x + 9, y - 6);
+    }
+  }
+
+  function drawRobot(id) {
+    const p = game.poses[id];
+    const col = colour(id);
+    const path = game.paths[id];
+    const [x, y] = toPx(p.x_m, p.y_m);
+    if (path && path.length && mode(id) !== "done") {
+      ctx.strokeStyle = col;
+      ctx.globalAlpha = 0.55;
+      ctx.setLineDash([6, 5]);
+      ctx.lineWidth = 2;
+      ctx.beginPath();
+      ctx.moveTo(x, y);
+      for (const [wx, wy] of path) ctx.lineTo(...toPx(wx, wy));
+      ctx.stroke();
+      ctx.setLineDash([]);
+      ctx.globalAlpha = 1;
+    }
+    const r = Math.max(game.hello.robot_radius_m * scale(), 6);
+    const paused = mode(id) === "paused";
+    ctx.fillStyle = col;
+    ctx.beginPath();
+    ctx.arc(x, y, r, 0, 2 * Math.PI);
+    ctx.fill();
+    ctx.strokeStyle = id === game.selected ? "#000" : "#fff";
+    ctx.lineWidth = id === game.selected ? 3 : 1.5;
+    ctx.stroke();
+    ctx.strokeStyle = "#fff";
+    ctx.lineWidth = 2;
+    ctx.beginPath();
+    ctx.moveTo(x, y);
+    ctx.lineTo(x + Math.cos(p.yaw_rad) * r, y - Math.sin(p.yaw_rad) * r);
+    ctx.stroke();
+    if (paused) {
+      ctx.strokeStyle = "#ff8c00";
+      ctx.lineWidth = 3;
+      ctx.beginPath();
+      ctx.arc(x, y, r + 5, 0, 2 * Math.PI);
+      ctx.stroke();
+      ctx.fillStyle = "#ff8c00";
+      ctx.fillRect(x + r + 6, y - r - 12, 3, 10);
+      ctx.fillRect(x + r + 11, y - r - 12, 3, 10);
+    }
+    ctx.fillStyle = "#111";
+    ctx.font = "bold 12px system-ui";
+    ctx.fillText(id, x - r, y + r + 14);
+  }
+
+  function drawPanel() {
+    const body = document.querySelector("#robots tbody");
+    body.replaceChildren(...robotIds().map((id) => {
+      const s = game.states[id];
+      const tr = document.createElement("tr");
+      if (id === game.selected) tr.className = "selected";
+      const cells = [id, s ? s.mode + (s.paused_by ? ` (${s.paused_by})` : "") : "-",
+                     s ? s.policy : "-", s ? s.goal : "-",
+                     s ? s.pause_time_s.toFixed(1) : "-"];
+      cells.forEach((text, i) => {
+        const td = document.createElement("td");
+        if (i === 0) {
+          const sw = document.createElement("span");
+          sw.className = "swatch";
+          sw.style.background = colour(id);
+          td.append(sw);
+        }
+        if (i === 1 && s) td.className = s.mode;
+        td.append(text);
+        tr.append(td);
+      });
+      return tr;
+    }));
+    const t = game.tick ? `t = ${game.tick.t_s.toFixed(1)} s (tick ${game.tick.seq}, ${game.tick.mode})`
+                        : `t = ${game.t_s.toFixed(1)} s`;
+    document.getElementById("clock").textContent = t;
+    const total = game.hello.points.length;
+    const seen = game.hello.points.filter((p) => game.visited.has(p.id)).length;
+    document.getElementById("totals").textContent =
+      `collisions: ${game.collisions} · points visited: ${seen}/${total}`;
+    const button = document.getElementById("fleet");
+    const op = fleetOp();
+    button.textContent = op === "pause" ? "Pause all (space)" : "Resume all (space)";
+    button.className = op;
+  }
+
+  function frame() {
+    if (dirty && game.hello) {
+      dirty = false;
+      ctx.clearRect(0, 0, canvas.width, canvas.height);
+      drawArena();
+      drawPoints();
+      for (const id of robotIds()) if (game.poses[id]) drawRobot(id);
+      drawPanel();
+    }
+    requestAnimationFrame(frame);
+  }
+
+  // For tests and scripts: where a robot is drawn, in page (client) coordinates.
+  window.clickswarm = {
+    game,
+    ready: () => game.hello !== null && Object.keys(game.poses).length > 0,
+    robotIds,
+    robotClientXY(id) {
+      const p = game.poses[id];
+      if (!p) return null;
+      const [px, py] = toPx(p.x_m, p.y_m);
+      const r = canvas.getBoundingClientRect();
+      return { x: r.left + px * r.width / canvas.width, y: r.top + py * r.height / canvas.height };
+    },
+    toM,
+  };
+
+  connect();
+  requestAnimationFrame(frame);
+})();

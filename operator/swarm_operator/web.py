@@ -1,0 +1,298 @@
+"""``clickswarm operator``: the web console a person plays in (the paper's Fig. 1).
+
+An aiohttp server (loopback unless told otherwise) serves a static page and a
+WebSocket bridge. Bus -> page: the arena and interest points once, then the
+latest poses, states, paths, events and clock, coalesced to at most
+``UPDATE_HZ`` updates a second so the page keeps up with a lockstep game.
+Page -> bus: clicks and keys become Commands (``issued_by`` ``operator:web``,
+``t_s`` the latest world tick seen, ``view_t_s`` the sim time of what the page
+showed), so the recorder logs them. WebSockets from another origin get 403.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import logging
+import signal
+import threading
+from importlib import resources
+from typing import Any
+
+from aiohttp import WSMsgType, web
+
+from swarm import bus
+from swarm.arena import ROBOT_RADIUS_M, GameConfig, load_game
+from swarm.messages import (
+    Command,
+    DropCounter,
+    Event,
+    Path,
+    Pose,
+    RobotState,
+    Tick,
+    encode,
+    to_dict,
+)
+
+log = logging.getLogger(__name__)
+
+UPDATE_HZ = 25.0
+ISSUED_BY = "operator:web"
+POLICY_KEYS = {"n": "none", "f": "fixed", "t": "ttc", "m": "mined"}
+MAX_EVENTS_KEPT = 200
+
+
+class Console:
+    """The console's view of the game and the translation of page actions to Commands."""
+
+    def __init__(self, game: GameConfig, keys: bus.Keys, mined: str | None = None) -> None:
+        self.game, self.keys, self.mined = game, keys, mined
+        self.drops = DropCounter("operator web")
+        self.poses: dict[str, Pose] = {}
+        self.states: dict[str, RobotState] = {}
+        self.paths: dict[str, Path] = {}
+        self.events: list[Event] = []
+        self.tick: Tick | None = None
+        self.collisions = 0
+        self.visited: set[str] = set()
+        self._dirty: dict[str, Any] = {}
+
+    def hello(self) -> dict[str, Any]:
+        arena = self.game.arena
+        return {
+            "type": "hello", "config": self.game.name,
+            "arena": {"name": arena.name, "width_m": arena.width_m, "height_m": arena.height_m,
+                      "wall_thickness_m": arena.wall_thickness_m,
+                      "walls": [[w.x0, w.y0, w.x1, w.y1] for w in arena.walls],
+                      "rooms": [list(r) for r in arena.rooms]},
+            "robot_radius_m": ROBOT_RADIUS_M,
+            "robots": [r.id for r in self.game.robots],
+            "points": [{"id": p.id, "x_m": p.x_m, "y_m": p.y_m} for p in self.game.points],
+            "mined": self.mined,
+        }
+
+    def absorb(self, key: str, payload: bytes) -> None:
+        rel = self.keys.relative(key)
+        cls = bus.message_type(rel)
+        if cls not in (Tick, Event, Pose, RobotState, Path):
+            return
+        msg = self.drops.decode(cls, key, payload)
+        if msg is None:
+            return
+        if isinstance(msg, Tick):
+            self.tick = msg
+            self._dirty["clock"] = True
+        elif isinstance(msg, Event):
+            self._event(msg)
+        elif msg.robot != rel.split("/")[1]:
+            self.drops.drop(key, f"robot {msg.robot!r} on another robot's key")
+        elif isinstance(msg, Pose):
+            if rel.endswith("/pose"):
+                self.poses[msg.robot] = msg
+                self._dirty.setdefault("poses", set()).add(msg.robot)
+        elif isinstance(msg, RobotState):
+            self.states[msg.robot] = msg
+            self.visited.update(msg.visited)
+            self._dirty.setdefault("states", set()).add(msg.robot)
+        else:
+            self.paths[msg.robot] = msg
+            self._dirty.setdefault("paths", set()).add(msg.robot)
+
+    def _event(self, event: Event) -> None:
+        if event.kind == "collision":
+            self.collisions += 1
+        if event.kind == "goal_reached":
+            point = event.detail.get("point", event.detail.get("goal"))
+            if isinstance(point, str):
+                self.visited.add(point)
+        self.events = (self.events + [event])[-MAX_EVENTS_KEPT:]
+        self._dirty.setdefault("events", []).append(event)
+
+    def update(self, full: bool = False) -> dict[str, Any] | None:
+        """The changes since the last update (or everything), or None if nothing changed."""
+        dirty, self._dirty = self._dirty, {}
+        if not dirty and not full:
+            return None
+        pick = (lambda d, name: d) if full else (lambda d, name: {
+            r: v for r, v in d.items() if r in dirty.get(name, ())})
+        return {
+            "type": "update",
+            "t_s": self.view_t_s(),
+            "tick": to_dict(self.tick) if self.tick else None,
+            "poses": {r: to_dict(p) for r, p in pick(self.poses, "poses").items()},
+            "states": {r: to_dict(s) for r, s in pick(self.states, "states").items()},
+            "paths": {r: p.waypoints for r, p in pick(self.paths, "paths").items()},
+            "events": [to_dict(e) for e in (self.events if full else dirty.get("events", []))],
+            "collisions": self.collisions,
+            "visited": sorted(self.visited),
+        }
+
+    def view_t_s(self) -> float:
+        times = [s.t_s for s in self.states.values()] + [p.t_s for p in self.poses.values()]
+        return max(times, default=self.tick.t_s if self.tick else 0.0)
+
+    def world_t_s(self) -> float:
+        return self.tick.t_s if self.tick is not None else self.view_t_s()
+
+    def robot_ids(self) -> list[str]:
+        ids = [r.id for r in self.game.robots]
+        return ids + sorted((set(self.states) | set(self.poses)) - set(ids))
+
+    def command(self, action: dict[str, Any]) -> tuple[str, Command]:
+        """A page action as (bus key, Command); ValueError says what was wrong."""
+        kind = action.get("type")
+        view = action.get("view_t_s")
+        view_t_s = float(view) if isinstance(view, int | float) else None
+        robot = action.get("robot", "")
+        if robot and robot not in self.robot_ids():
+            raise ValueError(f"robot {robot!r}: not in this game")
+        if kind == "click":
+            if not robot:
+                raise ValueError("click: which robot?")
+            return self._cmd("toggle", robot, "", view_t_s)
+        if kind == "fleet":
+            op = action.get("op")
+            if op not in ("pause", "resume"):
+                raise ValueError(f"fleet: op {op!r}, expected pause or resume")
+            return self._cmd(op, "", "", view_t_s)
+        if kind == "policy":
+            policy = POLICY_KEYS.get(str(action.get("key", "")).lower())
+            if policy is None:
+                raise ValueError(f"policy key {action.get('key')!r}: expected n, f, t or m")
+            if policy == "mined":
+                if not self.mined:
+                    raise ValueError("no mined policy: start the console with --mined FILE")
+                policy = f"mined:{self.mined}"
+            return self._cmd("set_policy", robot, policy, view_t_s)
+        raise ValueError(f"action {kind!r}: expected click, fleet or policy")
+
+    def _cmd(self, op: str, robot: str, policy: str,
+             view_t_s: float | None) -> tuple[str, Command]:
+        cmd = Command(op=op, issued_by=ISSUED_BY, t_s=self.world_t_s(),  # type: ignore[arg-type]
+                      robot=robot, policy=policy, view_t_s=view_t_s)
+        return (self.keys.robot(robot, "cmd") if robot else self.keys.fleet_cmd), cmd
+
+
+def allowed_origins(host: str, port: int) -> set[str]:
+    hosts = {host}
+    if host in ("127.0.0.1", "localhost", "::1"):
+        hosts |= {"127.0.0.1", "localhost", "[::1]"}
+    return {f"http://{h}:{port}" for h in hosts}
+
+
+def make_app(console: Console, pubs: bus.Publishers, inbox: bus.Inbox, host: str,
+             port: int) -> web.Application:
+    static = resources.files("swarm_operator") / "static"
+    sockets: set[web.WebSocketResponse] = set()
+    origins = allowed_origins(host, port)
+
+    async def page(request: web.Request) -> web.Response:
+        name = request.match_info.get("name", "index.html")
+        kinds = {"html": "text/html", "js": "text/javascript", "css": "text/css"}
+        kind = kinds.get(name.rsplit(".", 1)[-1])
+        if kind is None or "/" in name or not (static / name).is_file():
+            raise web.HTTPNotFound()
+        return web.Response(text=(static / name).read_text(), content_type=kind,
+                            headers={"Cache-Control": "no-store"})
+
+    async def socket(request: web.Request) -> web.WebSocketResponse:
+        origin = request.headers.get("Origin", "")
+        same = host in ("0.0.0.0", "::") and origin == f"http://{request.host}"
+        if origin not in origins and not same:
+            log.warning("refused a WebSocket from origin %r", origin)
+            raise web.HTTPForbidden(text=f"origin {origin!r} not allowed")
+        ws = web.WebSocketResponse(heartbeat=10.0)
+        await ws.prepare(request)
+        sockets.add(ws)
+        await ws.send_json(console.hello())
+        await ws.send_json(console.update(full=True))
+        try:
+            async for msg in ws:
+                if msg.type != WSMsgType.TEXT:
+                    continue
+                await ws.send_json(_act(console, pubs, msg.data))
+        finally:
+            sockets.discard(ws)
+        return ws
+
+    async def pump(app: web.Application) -> Any:
+        async def loop() -> None:
+            while True:
+                for _, key, payload in inbox.drain():
+                    console.absorb(key, payload)
+                update = console.update()
+                if update is not None and sockets:
+                    text = json.dumps(update)
+                    await asyncio.gather(*(ws.send_str(text) for ws in list(sockets)),
+                                         return_exceptions=True)
+                await asyncio.sleep(1.0 / UPDATE_HZ)
+
+        task = asyncio.create_task(loop())
+        yield
+        task.cancel()
+        for ws in list(sockets):
+            await ws.close()
+
+    app = web.Application()
+    app.router.add_get("/", page)
+    app.router.add_get("/ws", socket)
+    app.router.add_get("/{name}", page)
+    app.cleanup_ctx.append(pump)
+    return app
+
+
+def _act(console: Console, pubs: bus.Publishers, text: str) -> dict[str, Any]:
+    try:
+        action = json.loads(text)
+        if not isinstance(action, dict):
+            raise ValueError("expected a JSON object")
+        key, cmd = console.command(action)
+    except ValueError as exc:
+        return {"type": "notice", "text": str(exc)}
+    pubs.put(key, encode(cmd))
+    log.info("web: %s %s%s at t=%.2f s", cmd.op, cmd.robot or "fleet",
+             f" {cmd.policy}" if cmd.policy else "", cmd.t_s)
+    return {"type": "sent", "key": console.keys.relative(key), "command": to_dict(cmd)}
+
+
+def main(options: bus.BusOptions, host: str = "127.0.0.1", port: int = 8080,
+         config: str = "A", mined: str | None = None,
+         stop: threading.Event | None = None) -> int:
+    """Serve the console on http://HOST:PORT/ until SIGINT/SIGTERM or ``stop``."""
+    game = load_game(config)
+    keys = bus.Keys(options.session)
+    console = Console(game, keys, mined)
+    with bus.open_session(options) as session:
+        inbox = bus.Inbox(session)
+        for key in (keys.clock, keys.event, keys.robot("*", "pose"), keys.robot("*", "state"),
+                    keys.robot("*", "path")):
+            inbox.subscribe(key)
+        token = session.liveliness().declare_token(keys.alive("operator", "web"))
+        app = make_app(console, bus.Publishers(session), inbox, host, port)
+        asyncio.run(_serve(app, host, port, stop))
+        token.undeclare()
+    return 0
+
+
+async def _serve(app: web.Application, host: str, port: int,
+                 stop: threading.Event | None) -> None:
+    runner = web.AppRunner(app, handle_signals=False)
+    await runner.setup()
+    site = web.TCPSite(runner, host, port)
+    await site.start()
+    shown = f"[{host}]" if ":" in host else host
+    print(f"http://{shown}:{port}/", flush=True)
+    done = asyncio.Event()
+    loop = asyncio.get_running_loop()
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            loop.add_signal_handler(sig, done.set)
+    try:
+        while not done.is_set() and not (stop is not None and stop.is_set()):
+            try:
+                await asyncio.wait_for(done.wait(), timeout=0.2)
+            except TimeoutError:
+                pass
+    finally:
+        await runner.cleanup()

@@ -1,0 +1,161 @@
+"""The web console in a real browser: Playwright driving Debian's Chromium.
+
+A realtime game of configuration A runs as separate processes (the world and
+one agent per robot, no policy, as ``clickswarm play --mode realtime`` starts
+them); the console joins it; the test watches the bus: the Commands the page
+sends and the RobotStates the agents answer with.
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+from conftest import free_port, stop_process, wait_port
+
+from swarm import bus
+from swarm.messages import Command, DropCounter, RobotState
+
+CHROMIUM = "/usr/bin/chromium"
+ROOT = Path(__file__).resolve().parents[1]
+SESSION = "browser"
+ROBOTS = ("r1", "r2", "r3")
+ENV = dict(os.environ, PYTHONUNBUFFERED="1",
+           PYTHONPATH=os.pathsep.join([str(ROOT / "operator"), str(ROOT)]))
+
+pytestmark = pytest.mark.skipif(not Path(CHROMIUM).exists(),
+                                reason=f"{CHROMIUM} missing: apt-get install chromium")
+
+
+def clickswarm(*args: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, "-m", "swarm.cli", *args], env=ENV)
+
+
+class Observer:
+    """What the bus carries: every Command, and each robot's latest RobotState."""
+
+    def __init__(self, session, keys: bus.Keys) -> None:
+        self.keys = keys
+        self.lock = threading.Lock()
+        self.commands: list[tuple[str, Command]] = []
+        self.states: dict[str, RobotState] = {}
+        self.drops = DropCounter("browser test")
+        self.subs = [session.declare_subscriber(keys.all, self.on_sample)]  # order kept
+
+    def on_sample(self, sample) -> None:
+        key = self.keys.relative(str(sample.key_expr))
+        if not (key.endswith("/cmd") or (key.startswith("robot/") and key.endswith("/state"))):
+            return
+        cls = RobotState if key.endswith("/state") else Command
+        msg = self.drops.decode(cls, key, sample.payload.to_bytes())
+        with self.lock:
+            if isinstance(msg, RobotState):
+                self.states[msg.robot] = msg
+            elif msg is not None:
+                self.commands.append((key, msg))
+
+    def wait_for(self, what, timeout: float = 10.0):
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            with self.lock:
+                found = what()
+            if found:
+                return found
+            time.sleep(0.05)
+        return None
+
+    def mode(self, robot: str) -> str:
+        state = self.states.get(robot)
+        return state.mode if state is not None else ""
+
+
+def test_console_in_chromium(router: str, tmp_path: Path) -> None:
+    sync_playwright = pytest.importorskip("playwright.sync_api").sync_playwright
+    connect = ["--connect", router, "--session", SESSION]
+    port = free_port()
+    procs = [clickswarm("world", "--config", "A", "--mode", "realtime", "--max-sim-time",
+                        "120", *connect)]
+    procs += [clickswarm("agent", "--id", r, "--config", "A", "--policy", "none", *connect)
+              for r in ROBOTS]
+    procs.append(clickswarm("operator", "--port", str(port), "--config", "A", *connect))
+    try:
+        with bus.open_session(bus.BusOptions(connect=(router,))) as session:
+            seen = Observer(session, bus.Keys(SESSION))
+            wait_port(port)
+            assert seen.wait_for(lambda: all(seen.mode(r) == "moving" for r in ROBOTS),
+                                 timeout=30.0), "the game did not start"
+            with sync_playwright() as p:
+                browser = p.chromium.launch(
+                    executable_path=CHROMIUM, headless=True,
+                    args=["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                          "--disable-component-update", "--disable-sync", "--no-first-run"])
+                try:
+                    page = browser.new_page(viewport={"width": 1400, "height": 820})
+                    page.goto(f"http://127.0.0.1:{port}/")
+                    page.wait_for_function("window.clickswarm && window.clickswarm.ready()",
+                                           timeout=10_000)
+                    _play(page, seen, tmp_path)
+                finally:
+                    browser.close()
+            for sub in seen.subs:
+                sub.undeclare()
+    finally:
+        for proc in reversed(procs):
+            stop_process(proc)
+
+
+def _play(page, seen: Observer, tmp_path: Path) -> None:
+    xy = page.evaluate("clickswarm.robotClientXY('r2')")
+    page.mouse.click(xy["x"], xy["y"])
+    toggle = seen.wait_for(lambda: [c for k, c in seen.commands
+                                    if k == "robot/r2/cmd" and c.op == "toggle"])
+    assert toggle, "no toggle Command for r2 on the bus"
+    assert toggle[0].issued_by == "operator:web" and toggle[0].robot == "r2"
+    assert toggle[0].view_t_s is not None and toggle[0].view_t_s <= toggle[0].t_s + 0.5
+    assert seen.wait_for(lambda: seen.mode("r2") == "paused" and seen.mode("r1") == "moving"), \
+        "r2's state did not go to paused on the bus"
+    page.wait_for_function(
+        "clickswarm.game.states.r2 && clickswarm.game.states.r2.mode === 'paused'",
+        timeout=5000)
+
+    page.keyboard.press("Space")
+    fleet = seen.wait_for(lambda: [c for k, c in seen.commands if k == "fleet/cmd"])
+    assert fleet and fleet[0].op == "pause", "space did not pause all"
+    assert seen.wait_for(lambda: all(seen.mode(r) == "paused" for r in ROBOTS)), \
+        "not every robot's state went to paused"
+
+    page.keyboard.press("2")
+    page.keyboard.press("f")
+    policy = seen.wait_for(lambda: [c for k, c in seen.commands
+                                    if k == "robot/r2/cmd" and c.op == "set_policy"])
+    assert policy and policy[0].policy == "fixed"
+    assert seen.wait_for(lambda: seen.states["r2"].policy == "fixed"
+                         and seen.states["r1"].policy == "none"), "r2's policy did not change"
+
+    page.keyboard.press("Space")  # all paused now: space resumes all
+    resume = seen.wait_for(lambda: [c for k, c in seen.commands
+                                    if k == "fleet/cmd" and c.op == "resume"])
+    assert resume, "space with every robot paused did not resume all"
+    page.wait_for_function(
+        "Object.values(clickswarm.game.states).every(s => s.mode === 'moving')", timeout=5000)
+    page.wait_for_timeout(4000)  # let the team spread out for the picture
+    page.mouse.click(*_at(page, "r2"))  # and pause r2 again
+    page.wait_for_function("clickswarm.game.states.r2.mode === 'paused'", timeout=5000)
+    page.wait_for_timeout(300)
+    shot = tmp_path / "console.png"
+    page.screenshot(path=str(shot))
+    assert shot.stat().st_size > 10_000
+    if os.environ.get("CLICKSWARM_UPDATE_DOCS"):  # the README's picture
+        (ROOT / "docs").mkdir(exist_ok=True)
+        shutil.copyfile(shot, ROOT / "docs" / "console.png")
+
+
+def _at(page, robot: str) -> tuple[float, float]:
+    xy = page.evaluate(f"clickswarm.robotClientXY('{robot}')")
+    return xy["x"], xy["y"]
