@@ -8,15 +8,18 @@ spec, ``mined:FILE`` or ``mined:FILE@MODE``:
 - ``toggle``: as a human click, a predicted click pauses a moving robot and
   resumes a paused one.
 
-Either way a state is kept at least ``DWELL_S`` against chattering, and a pause
-never lasts more than ``MAX_PAUSE_S`` (then the robot goes for ``DWELL_S``), so
-two robots cannot hold each other forever.
+Either way a state is kept at least ``DWELL_S`` against chattering. Against
+deadlock: parked robots (done or lost) are left to the planner, which routes
+around them; a neighbour that is itself paused by its policy and has a higher
+id does not hold this robot (the lower id goes first); and a pause never lasts
+more than ``MAX_PAUSE_S`` (then the robot goes for ``DWELL_S``).
 """
 
 from __future__ import annotations
 
+from swarm.auction import robot_order
 from swarm.features import state_vector
-from swarm.policies import Decision, Observation, register
+from swarm.policies import Decision, Neighbour, Observation, register
 
 DWELL_S = 1.0
 MAX_PAUSE_S = 10.0
@@ -40,10 +43,17 @@ class MinedPolicy:
         self.paused = False
         self.since_s = -DWELL_S
 
+    def _counts(self, obs: Observation, n: Neighbour) -> bool:
+        if n.mode in ("done", "lost", "idle"):
+            return False
+        yields_to_me = n.mode == "paused" and n.paused_by == "policy" and \
+            robot_order(obs.robot) < robot_order(n.robot)
+        return not yields_to_me
+
     def _clicks(self, obs: Observation) -> bool:
         return any(self.tree.predict(state_vector(obs.x_m, obs.y_m, obs.vx_mps, obs.vy_mps,
                                                   obs.waypoint, n.x_m, n.y_m))
-                   for n in obs.others.values() if n.mode != "lost")
+                   for n in obs.others.values() if self._counts(obs, n))
 
     def decide(self, obs: Observation) -> Decision:
         if obs.waypoint is None:

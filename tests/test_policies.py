@@ -1,0 +1,227 @@
+"""Collision-avoidance policies: conformance, determinism, the paper's fixed
+range policy over the bus, run-time swap, no deadlock."""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+from conftest import game
+
+from swarm import bus, messages, policies
+from swarm.arena import load_game
+from swarm.policies import Decision, Neighbour, Observation
+
+
+@pytest.fixture(scope="module")
+def tree_file(tmp_path_factory):
+    """A small mined policy file: click when another robot is nearer than 30 cm."""
+    from sklearn.tree import DecisionTreeClassifier
+
+    from deploy.tree import CLASSES, FORMAT, UNITS, MinedTree
+
+    rng = np.random.default_rng(0)
+    X = rng.uniform([0, -3.2, -12, -12, -100, -100], [200, 3.2, 12, 12, 100, 100], (400, 6))
+    y = (X[:, 0] < 30).astype(int)
+    t = DecisionTreeClassifier(criterion="entropy", max_depth=3, random_state=0).fit(X, y).tree_
+    doc = {"format": FORMAT, "features": [{"name": f, "unit": u} for f, u in UNITS.items()],
+           "classes": list(CLASSES),
+           "tree": {"children_left": t.children_left.tolist(),
+                    "children_right": t.children_right.tolist(),
+                    "feature": t.feature.tolist(), "threshold": t.threshold.tolist(),
+                    "value": t.value[:, 0, :].tolist(),
+                    "class": t.value[:, 0, :].argmax(axis=1).tolist()}}
+    path = tmp_path_factory.mktemp("mined") / "policy.json"
+    path.write_text(json.dumps(doc))
+    MinedTree.load(path)
+    return str(path)
+
+
+def spec_for(name: str, tree_file: str) -> str:
+    return f"{name}:{tree_file}" if name == "mined" else name
+
+
+def observation(t_s: float, others: dict[str, Neighbour], **kw) -> Observation:
+    base = dict(robot="r1", t_s=t_s, dt_s=0.1, x_m=1.0, y_m=0.8, yaw_rad=0.0, vx_mps=0.12,
+                vy_mps=0.0, waypoint=(2.0, 0.8), goal=(2.0, 0.8), remaining_m=1.0,
+                others=others, grid=load_game("A").grid)
+    base.update(kw)
+    return Observation(**base)
+
+
+def oncoming(x: float) -> dict[str, Neighbour]:
+    return {"r2": Neighbour("r2", x, 0.8, -0.12, 0.0, 0.0, "moving", "", (0.5, 0.8))}
+
+
+@pytest.mark.parametrize("name", policies.names())
+def test_conformance(name, tree_file):
+    policy = policies.make(spec_for(name, tree_file))
+    policy.reset(seed=1)
+    alone = policy.decide(observation(0.0, {}))
+    assert isinstance(alone, Decision) and alone.go, "alone, every policy goes"
+    done = policy.decide(observation(0.1, oncoming(1.1), waypoint=None, goal=None))
+    assert done.go, "a robot with nothing to do is not paused"
+    for msg in alone.send + done.send:
+        assert isinstance(msg, messages.RightOfWay)
+
+
+@pytest.mark.parametrize("name", policies.names())
+def test_seeded_determinism(name, tree_file):
+    def run():
+        policy = policies.make(spec_for(name, tree_file))
+        policy.reset(seed=7)
+        out = []
+        for k in range(40):
+            d = policy.decide(observation(k * 0.1, oncoming(1.9 - 0.024 * k),
+                                          x_m=1.0 + 0.0 * k))
+            out.append((d.go, d.reason, tuple(messages.encode(m) for m in d.send)))
+        return out
+
+    assert run() == run()
+
+
+@pytest.mark.parametrize("name", ["fixed", "ttc"])
+def test_engineered_policies_pause_for_an_oncoming_robot(name):
+    policy = policies.make(name)
+    policy.reset(seed=0)
+    decisions = [policy.decide(observation(k * 0.1, oncoming(1.25))) for k in range(3)]
+    # it pauses, or (ttc, head on, the lower id) goes and plans around the other robot
+    assert not all(d.go for d in decisions) or all(d.avoid for d in decisions)
+    higher = policies.make(name)
+    other = {"r0": Neighbour("r0", 1.25, 0.8, -0.12, 0.0, 0.0, "moving", "", (0.5, 0.8))}
+    assert not all(higher.decide(observation(k * 0.1, other)).go for k in range(3))
+
+
+def test_unknown_policy_names_the_choices():
+    with pytest.raises(ValueError, match="expected one of fixed, mined:FILE, none, ttc"):
+        policies.make("orca")
+    with pytest.raises(ValueError, match="expected mined:FILE"):
+        policies.make("mined")
+
+
+@pytest.mark.parametrize("config", ["intersect", "close", "A", "C", "D"])
+def test_fixed_never_collides(config):
+    seeds = range(1, 11) if config in ("intersect", "close") else range(1, 4)
+    for seed in seeds:
+        s = game(config=config, policy="fixed", seed=seed)
+        assert s["collisions"] == 0, (config, seed, s["min_pair_distance_m"])
+        assert s["mission_complete"], (config, seed)
+
+
+def test_heterogeneous_team_completes():
+    s = game(config="A", policy="r1=fixed,r2=ttc,r3=none", seed=1)
+    assert [r["policy"] for r in s["robots"].values()] == ["fixed", "ttc", "none"]
+    assert s["mission_complete"] and s["collisions"] == 0
+
+
+def test_no_deadlock_with_five_robots_on_d(tree_file):
+    base = game(config="D", robots=5, policy="none", seed=1)
+    assert base["mission_complete"]
+    for name in policies.names():
+        s = game(config="D", robots=5, policy=spec_for(name, tree_file), seed=1)
+        assert s["mission_complete"], name
+        assert s["sim_time_s"] <= 3 * base["sim_time_s"], (name, s["sim_time_s"])
+
+
+class Listener:
+    """Collects decoded messages of a session from the test process."""
+
+    def __init__(self, session, keys: bus.Keys, suffixes: list[str]) -> None:
+        self.items: list[tuple[str, object]] = []
+        self.lock = threading.Lock()
+        self.inbox = bus.Inbox(session)
+        for s in suffixes:
+            self.inbox.subscribe(keys(s))
+        self.keys = keys
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.stop = threading.Event()
+        self.thread.start()
+
+    def _run(self) -> None:
+        while not self.stop.is_set():
+            item = self.inbox.get(timeout=0.05)
+            if item is None:
+                continue
+            rel = self.keys.relative(item[1])
+            msg = messages.decode(bus.message_type(rel), item[2])
+            with self.lock:
+                self.items.append((rel, msg))
+
+    def of(self, cls):
+        with self.lock:
+            return [m for _, m in self.items if isinstance(m, cls)]
+
+
+def test_fixed_meeting_on_the_bus_lower_cost_moves_first(router):
+    keys = bus.Keys()
+    with bus.open_session(bus.BusOptions(connect=(router,))) as session:
+        listen = Listener(session, keys, ["robot/*/row", "robot/*/truth"])
+        time.sleep(0.3)
+        s = game(config="intersect", policy="fixed", seed=3, router=router)
+        listen.stop.set()
+        listen.thread.join(2)
+    assert s["collisions"] == 0
+    claims = [m for m in listen.of(messages.RightOfWay) if m.kind == "claim"]
+    first = {(m.robot, m.other): m for m in reversed(claims)}
+    assert ("r1", "r2") in first and ("r2", "r1") in first, claims
+    a, b = first[("r1", "r2")], first[("r2", "r1")]
+    assert a.t_s == b.t_s, "both robots claim on the tick they meet"
+    key = lambda m: (m.alteration_cost_m, m.remaining_m, m.robot)  # noqa: E731
+    winner, loser = (a, b) if key(a) < key(b) else (b, a)
+    poses = {}
+    for p in listen.of(messages.Pose):
+        poses.setdefault(p.robot, []).append(p)
+
+    def moved_after(robot: str, t: float) -> float | None:
+        track = [p for p in poses[robot] if p.t_s >= t]
+        for p in track:
+            if math.hypot(p.x_m - track[0].x_m, p.y_m - track[0].y_m) > 0.02:
+                return p.t_s
+        return None
+
+    tw, tl = moved_after(winner.robot, a.t_s), moved_after(loser.robot, a.t_s)
+    assert tw is not None and tl is not None
+    assert tw < tl, f"{winner.robot} (lower cost) moved at {tw}, {loser.robot} at {tl}"
+    yields = [m for m in listen.of(messages.RightOfWay) if m.kind == "yield"]
+    assert yields and yields[0].robot == loser.robot
+
+
+def test_set_policy_command_swaps_next_tick(router):
+    keys = bus.Keys()
+    with bus.open_session(bus.BusOptions(connect=(router,))) as session:
+        listen = Listener(session, keys, ["robot/r1/state", "event"])
+        swapped = {}
+
+        def swap():
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline:
+                states = listen.of(messages.RobotState)
+                if states and states[-1].seq >= 30:
+                    session.put(keys.robot("r1", "cmd"), messages.encode(messages.Command(
+                        op="set_policy", policy="fixed", issued_by="test", t_s=0.0,
+                        robot="r1")))
+                    swapped["seq"] = states[-1].seq
+                    return
+                time.sleep(0.001)
+
+        time.sleep(0.3)
+        t = threading.Thread(target=swap)
+        t.start()
+        s = game(config="A", policy="none", seed=1, router=router, mode="realtime",
+                 max_sim_time_s=5.0)
+        t.join(5)
+        listen.stop.set()
+        listen.thread.join(2)
+    states = listen.of(messages.RobotState)
+    before = [m.policy for m in states if m.seq <= swapped["seq"]]
+    assert set(before) == {"none"}
+    changed = next(m for m in states if m.policy == "fixed")
+    assert changed.seq <= swapped["seq"] + 2, "the swap takes effect from the next tick"
+    assert all(m.policy == "fixed" for m in states if m.seq >= changed.seq)
+    events = [e for e in listen.of(messages.Event) if e.kind == "policy_changed"]
+    assert events and events[0].detail["to"] == "fixed" and events[0].robots == ["r1"]
+    assert s["robots"]["r1"]["policy"] == "fixed"
