@@ -164,12 +164,23 @@ class Agent:
             self.out.append((self.keys.auction(f"bid/{self.id}"), bid))
 
     def _on_event(self, msg: Event) -> None:
-        if msg.kind == "robot_lost":
+        if msg.kind in ("robot_lost", "robot_found"):
             for robot in msg.robots:
                 if robot != self.id:
-                    self.others.setdefault(robot, _Other()).lost = True
+                    self.others.setdefault(robot, _Other()).lost = msg.kind == "robot_lost"
+            if msg.kind == "robot_found" and self.id in msg.robots:
+                self._keep_only(msg.detail.get("tour", []))
         elif msg.kind == "game_end":
             self.finished = True
+
+    def _keep_only(self, owned: object) -> None:
+        """Back after being lost: the others took over the points it no longer owns."""
+        if not isinstance(owned, list):
+            self.drops.drop("event", "robot_found without a tour list")
+            return
+        self.tour = [p for p in self.tour if p in self.visited or p in owned]
+        if self.goal is not None and self.goal not in owned:
+            self.goal, self.waypoints = None, []
 
     def _tour(self) -> list[tuple[float, float]]:
         """Where the robot is, then its unvisited points in order."""

@@ -23,6 +23,7 @@ log = logging.getLogger(__name__)
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 LEASE_MS = 1000
+BLOCK_CLOSE_US = 250_000
 
 
 @dataclass(frozen=True)
@@ -69,6 +70,10 @@ def make_config(options: BusOptions, mode: str = "client") -> zenoh.Config:
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("transport/link/tx/lease", str(LEASE_MS))
     conf.insert_json5("transport/link/tx/keep_alive", "4")
+    # a link whose queue stays full this long (a cut cable) is closed, so one dead
+    # subscriber cannot stall a router for zenoh's default 5 s
+    conf.insert_json5("transport/link/tx/queue/congestion_control/block/wait_before_close",
+                      str(BLOCK_CLOSE_US))
     connect = list(options.connect)
     if not connect and mode == "client" and not options.zenoh_config:
         connect = [DEFAULT_ENDPOINT]

@@ -61,12 +61,16 @@ class WorldOptions:
     seed: int = 0
     wait_for: tuple[str, ...] = ()  # "tracker", "operator:ID" (every tick), "recorder" (start)
     summary: str | None = None
+    speed: float = 1.0  # realtime only: sim seconds per wall second
+
 
     def __post_init__(self) -> None:
         if self.mode not in ("lockstep", "realtime"):
             raise ValueError(f"--mode {self.mode}: expected lockstep or realtime")
         if not (0.0 < self.dt_s <= 1.0):
             raise ValueError(f"--dt {self.dt_s}: expected 0 < dt <= 1 s")
+        if not (0.0 < self.speed <= 100.0):
+            raise ValueError(f"--speed {self.speed}: expected 0 < speed <= 100")
         if not self.max_sim_time_s > 0:
             raise ValueError(f"--max-sim-time {self.max_sim_time_s}: expected > 0")
         for w in self.wait_for:
@@ -82,6 +86,7 @@ class _Robot:
     state: RobotState | None = None
     truth: Pose | None = None
     assigned: list[str] = field(default_factory=list)
+    joined_at: int = -1  # tick at which it (re)joined: not waited for before the next one
 
 
 class World:
@@ -107,6 +112,7 @@ class World:
         self.operators: dict[str, OperatorStatus] = {}
         self.stop = threading.Event()
         self.round = 0
+        self.orphans: list[Any] = []  # points of lost robots, still to auction again
 
     # ---- inputs -------------------------------------------------------------------------
 
@@ -142,9 +148,11 @@ class World:
         role, ident = parts[1], parts[2]
         if role == "agent" and ident in self.robots:
             robot = self.robots[ident]
-            if up and not robot.lost:
+            if up and robot.lost:
+                self._rejoin(ident)
+            elif up:
                 robot.alive = True
-            elif not up and robot.alive:
+            elif robot.alive:
                 self._lose(ident, "liveliness token gone")
         elif role in ("tracker", "operator", "recorder"):
             name = f"operator:{ident}" if role == "operator" else role
@@ -178,8 +186,15 @@ class World:
                                             detail={"reason": why}))
         todo = [p for p in state.assigned if p not in self.visited()]
         state.assigned = [p for p in state.assigned if p not in todo]
-        if todo:
-            self.auction([self.points[p] for p in todo])
+        self.orphans.extend(self.points[p] for p in todo)  # auctioned between ticks
+
+    def _rejoin(self, robot: str) -> None:
+        """A lost robot is back (its link returned): it keeps only what it still owns."""
+        state = self.robots[robot]
+        state.lost, state.alive, state.joined_at = False, True, self.seq
+        log.warning("robot %s back at t=%.1f s", robot, self.t_s)
+        self.publish(self.keys.event, Event(kind="robot_found", t_s=self.t_s, robots=[robot],
+                                            detail={"tour": list(state.assigned)}))
 
     def visited(self) -> set[str]:
         return {p for r in self.robots.values() if r.state is not None for p in r.state.visited}
@@ -196,7 +211,7 @@ class World:
                          Announce(round=round_, points=pts, robots=bidders))
             self.pump(lambda b=bidders: all(r in self.bids or self.robots[r].lost for r in b),
                       BID_TIMEOUT_S)
-            award = winner(round_, self.bids.values())
+            award = winner(round_, self.bids.values())  # bids of other rounds are ignored
             if award is None:
                 log.warning("auction round %d: no bids for %s", round_, [p.id for p in pts])
                 break
@@ -217,7 +232,8 @@ class World:
         self.auction([p for p in self.game.points if p.robot is None])
 
     def reported(self, seq: int) -> bool:
-        robots_done = all(s.lost or (s.state is not None and s.state.seq >= seq)
+        robots_done = all(s.lost or s.joined_at >= seq or
+                          (s.state is not None and s.state.seq >= seq)
                           for s in self.robots.values())
         others_done = all(self.acks.get(w, -1) >= seq for w in self.options.wait_for
                           if w in self.alive_others and w != "recorder")
@@ -262,13 +278,17 @@ class World:
             if o.mode == "lockstep":
                 if not self.pump(lambda: self.reported(self.seq), BARRIER_TIMEOUT_S):
                     for r, s in self.robots.items():
-                        if not s.lost and (s.state is None or s.state.seq < self.seq):
+                        if not (s.lost or s.joined_at >= self.seq or
+                                (s.state is not None and s.state.seq >= self.seq)):
                             self._lose(r, f"no state for tick {self.seq} in "
                                           f"{BARRIER_TIMEOUT_S:.0f} s")
             else:
-                due = started + (self.seq + 1) * o.dt_s
+                due = started + (self.seq + 1) * o.dt_s / o.speed
                 self.pump(lambda: False, max(0.0, due - time.monotonic()))
             self.referee()
+            if self.orphans:
+                orphans, self.orphans = self.orphans, []
+                self.auction(orphans)
             if self.mission_complete():
                 complete = True
                 self.publish(self.keys.event, Event(kind="mission_complete", t_s=self.t_s))
@@ -360,8 +380,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="wait for this process to join; in lockstep also wait for the tracker's "
                    "and scripted operators' report each tick")
     p.add_argument("--summary", metavar="FILE", help="write the game summary JSON here")
+    p.add_argument("--speed", type=float, default=1.0,
+                   help="realtime mode: sim seconds per wall second (default 1)")
     bus.add_bus_arguments(p)
     p.set_defaults(func=lambda a: main(
         WorldOptions(a.config, a.robots, a.mode, a.dt, a.max_sim_time, a.seed,
-                     tuple(a.wait_for), a.summary), bus.BusOptions.from_args(a)))
+                     tuple(a.wait_for), a.summary, a.speed), bus.BusOptions.from_args(a)))
 
