@@ -23,6 +23,8 @@ COMMAND_MODULES = [
     "swarm.recorder",
     "miner.cli",
     "deploy.cli",
+    "deploy.experiment",
+    "deploy.demo",
     "tracker.node",
 ]
 

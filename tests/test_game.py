@@ -51,9 +51,10 @@ def test_referee_counts_the_collision_on_intersect():
 
 
 def _spray(endpoint: str, stop: threading.Event, counts: dict) -> None:
+    """Once the game ticks, spray malformed payloads on every key until it ends."""
     keys = bus.Keys()
     suffixes = ["clock", "event", "fleet/cmd", "auction/announce", "auction/award",
-                "auction/bid/r1", "tracker/status", "operator/x/status"] + [
+                "auction/bid/r1", "tracker/status", "operator/scripted-ranger/status"] + [
         f"robot/{r}/{t}" for r in ("r1", "r2", "r3") for t in
         ("pose", "truth", "state", "path", "cmd", "row")]
     bad = [b"\x00\xff\xfe garbage", b"{}", b"[1, 2, 3]", b'{"seq": "one"}', b"not json at all",
@@ -61,32 +62,37 @@ def _spray(endpoint: str, stop: threading.Event, counts: dict) -> None:
            b'"vx_mps": 0, "vy_mps": 0, "source": "sim"}',
            b'{"seq": 1, "t_s": 1e999, "dt_s": 0.1, "mode": "lockstep"}',
            b'{"op": "pause"}', b'{"robot": "r1", "seq": 1}']
+    ticking = threading.Event()
     with bus.open_session(bus.BusOptions(connect=(endpoint,))) as session:
+        sub = session.declare_subscriber(keys.clock, lambda _s: ticking.set())
+        ticking.wait(60)
         n = 0
         deadline = time.monotonic() + 60
-        while not stop.is_set() and time.monotonic() < deadline and n < 20000:
+        while not stop.is_set() and time.monotonic() < deadline and n < 50000:
             for suffix in suffixes:
                 session.put(keys(suffix), bad[n % len(bad)])
                 n += 1
-            time.sleep(0.002)
         counts["sent"] = n
+        del sub
 
 
 def test_malformed_payloads_are_dropped_and_counted(router):
-    clean = game(config="A", policy="fixed", seed=2, router=router, session="clean")
+    options = dict(config="A", policy="fixed", seed=2, operator="scripted:ranger")
+    clean = game(router=router, session="clean", **options)
     stop, counts = threading.Event(), {}
     sprayer = threading.Thread(target=_spray, args=(router, stop, counts))
     sprayer.start()
     try:
-        dirty = game(config="A", policy="fixed", seed=2, router=router)
+        dirty = game(router=router, **options)
     finally:
         stop.set()
         sprayer.join(10)
-    assert counts["sent"] > 100
+    assert counts["sent"] >= 10000, counts
     assert _same_but_drops(dirty, clean), "malformed payloads changed the game"
     assert dirty["dropped"]["world"] > 0
     for robot, r in dirty["robots"].items():
         assert r["dropped"] > 0, f"agent {robot} counted no dropped message"
+    assert dirty["operators"]["scripted-ranger"]["dropped"] > 0
 
 
 def _same_but_drops(dirty, clean):
@@ -95,6 +101,8 @@ def _same_but_drops(dirty, clean):
         s.pop("dropped")
         for r in s["robots"].values():
             r.pop("dropped")
+        for o in s.get("operators", {}).values():
+            o.pop("dropped")
     return a == b
 
 
