@@ -113,6 +113,7 @@ class PlayOptions:
     operator: str | None = None  # web or scripted:NAME
     port: int = 8080
     mined: str | None = None  # the policy file the console's m key uses
+    speed: float = 1.0  # realtime: sim seconds per wall second
 
 
 def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
@@ -169,7 +170,7 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
             world = children.start("world", "world", [
                 *flags, "world", *game_args, "--mode", o.mode, "--seed", str(o.seed),
                 "--dt", str(o.dt_s), "--max-sim-time", str(o.max_sim_time_s),
-                "--summary", str(summary_file), *connect,
+                "--summary", str(summary_file), "--speed", str(o.speed), *connect,
                 *(f"--wait-for={w}" for w in wait_for)])
             pids = {}
             pose_source = ["--pose-source", "tracker"] if o.tracker else []
@@ -211,7 +212,7 @@ def _play_command(args: argparse.Namespace) -> int:
     options = PlayOptions(args.config, args.robots, args.policy, args.seed, args.mode,
                           args.max_sim_time, args.dt, args.session, args.router, args.record,
                           args.viewer, args.tracker, args.tracker_scale, args.operator,
-                          args.port, args.mined)
+                          args.port, args.mined, args.speed)
     try:
         summary = play(options, args.verbose)
     except KeyboardInterrupt:
@@ -238,6 +239,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--mode", default="lockstep", choices=["lockstep", "realtime"])
     p.add_argument("--max-sim-time", type=float, default=600.0, help="end the game at S sim s")
     p.add_argument("--dt", type=float, default=0.1, help="tick length in sim seconds")
+    p.add_argument("--speed", type=float, default=1.0,
+                   help="realtime mode: sim seconds per wall second (default 1)")
     p.add_argument("--session", default="default", help="session name on the bus")
     p.add_argument("--router", metavar="ENDPOINT",
                    help="join this router instead of starting one (e.g. tcp/127.0.0.1:7447)")

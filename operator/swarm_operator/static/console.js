@@ -48,8 +48,8 @@
   }
 
   function fleetOp() {
-    const ids = robotIds().filter((id) => game.states[id]);
-    const anyMoving = ids.some((id) => mode(id) !== "paused" && mode(id) !== "done");
+    const ids = robotIds().filter((id) => game.states[id] && mode(id) !== "done");
+    const anyMoving = ids.some((id) => mode(id) !== "paused");
     return anyMoving || ids.length === 0 ? "pause" : "resume";
   }
 
@@ -115,6 +115,7 @@
       game.t_s = msg.t_s;
       for (const ev of msg.events) {
         if (ev.kind !== "goal_reached") logLine(`${ev.t_s.toFixed(1)} s ${ev.kind} ${ev.robots.join(" ")}`);
+        if (ev.kind === "game_end") game.over = true;
       }
     } else if (msg.type === "sent") {
       const c = msg.command;
@@ -130,7 +131,10 @@
   function connect() {
     socket = new WebSocket(`ws://${location.host}/ws`);
     socket.onmessage = (e) => onMessage(JSON.parse(e.data));
-    socket.onclose = () => { notice("connection lost; retrying…"); setTimeout(connect, 1000); };
+    socket.onclose = () => {
+      notice(game.over ? "game over" : "connection lost; retrying…");
+      if (!game.over) setTimeout(connect, 1000);
+    };
     socket.onopen = () => notice("");
   }
 
