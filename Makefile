@@ -24,6 +24,7 @@ test: $(STAMP)
 
 lint: $(STAMP)
 	ruff check .
+	mypy swarm tracker miner deploy operator/swarm_operator
 
 bench: $(STAMP)
 	$(PYTHON) bench/sim_speed.py

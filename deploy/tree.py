@@ -172,7 +172,12 @@ def _checked(cls: type[MinedTree], arrays: dict[str, list], names: tuple[str, ..
 def collapse(tree: MinedTree) -> MinedTree:
     """The same decisions with fewer nodes: a subtree whose leaves all give one class
     becomes a leaf (C4.5's "collapse"); nodes renumbered depth first, left before right."""
-    left, right, feature, threshold, cls, counts = [], [], [], [], [], []
+    left: list[int] = []
+    right: list[int] = []
+    feature: list[int] = []
+    threshold: list[float] = []
+    cls: list[int] = []
+    counts: list[tuple[float, ...]] = []
 
     def uniform(node: int) -> int | None:
         if tree.children_left[node] == LEAF:

@@ -18,14 +18,18 @@ from __future__ import annotations
 import json
 import logging
 import re
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from miner.game import Game, game_from_messages
 from miner.report import Source, sha256_file, write_outputs
 from miner.train import FOLDS, fit
 from miner.vectors import training_set
+
+if TYPE_CHECKING:
+    from swarm.messages import Message
 
 log = logging.getLogger(__name__)
 
@@ -39,7 +43,7 @@ class Mined:
     doc: dict
 
 
-def read_recording(path: str | Path) -> Iterator[tuple[str, object]]:
+def read_recording(path: str | Path) -> Iterator[tuple[str, Message]]:
     """``(key, message)`` pairs of a recording (.rrd via swarm.rrd, or .jsonl)."""
     path = Path(path)
     if str(path).endswith(".jsonl"):
@@ -49,7 +53,7 @@ def read_recording(path: str | Path) -> Iterator[tuple[str, object]]:
     return iter(rrd.read_messages(path))
 
 
-def read_jsonl(path: Path) -> Iterator[tuple[str, object]]:
+def read_jsonl(path: Path) -> Iterator[tuple[str, Message]]:
     from swarm import bus, messages
 
     with path.open("rb") as f:
@@ -67,7 +71,7 @@ def read_jsonl(path: Path) -> Iterator[tuple[str, object]]:
                                  f"({exc})") from None
 
 
-def write_jsonl(items: Sequence[tuple[str, object]] | Iterator, path: str | Path) -> None:
+def write_jsonl(items: Iterable[tuple[str, Message]], path: str | Path) -> None:
     from swarm import messages
 
     with open(path, "w", encoding="utf-8") as f:

@@ -17,17 +17,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterator
+from typing import Literal
 
 import numpy as np
 
-from swarm.messages import Command, Event, Path, Pose, RobotState, Tick
+from swarm.messages import Command, Event, Message, Path, Pose, RobotState, Tick
 
 SPEED_MPS = 0.12
-Player = Callable[[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray], list[tuple[int, str]]]
+Click = Literal["pause", "resume"]
+Player = Callable[[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray], list[tuple[int, Click]]]
 
 
 def ranger(r: int, pos: np.ndarray, vel: np.ndarray, wp: np.ndarray,
-           paused: np.ndarray) -> list[tuple[int, str]]:
+           paused: np.ndarray) -> list[tuple[int, Click]]:
     """Pause robot r when it closes in on another within 30 cm; resume beyond 40 cm."""
     d = pos - pos[r]
     dist = np.hypot(d[:, 0], d[:, 1])
@@ -42,7 +44,7 @@ def ranger(r: int, pos: np.ndarray, vel: np.ndarray, wp: np.ndarray,
 
 
 def header(r: int, pos: np.ndarray, vel: np.ndarray, wp: np.ndarray,
-           paused: np.ndarray) -> list[tuple[int, str]]:
+           paused: np.ndarray) -> list[tuple[int, Click]]:
     """Pause robot r when it heads up (+y) with another within 80 cm; resume when it is clear."""
     d = pos - pos[r]
     dist = np.hypot(d[:, 0], d[:, 1])
@@ -61,7 +63,7 @@ PLAYERS: dict[str, Player] = {"ranger": ranger, "header": header}
 def game_stream(player: str | Player | None = "ranger", *, robots: int = 3, ticks: int = 3000,
                 dt_s: float = 0.1, seed: int = 0, size_m: tuple[float, float] = (2.0, 1.6),
                 operator: str | None = None, reaction_s: float = 0.3,
-                view_t: bool = True, max_pause_s: float = 4.0) -> Iterator[tuple[str, object]]:
+                view_t: bool = True, max_pause_s: float = 4.0) -> Iterator[tuple[str, Message]]:
     """Yield a game's ``(key, message)`` stream; ``player`` clicks through ``robot/<id>/cmd``."""
     rule = PLAYERS[player] if isinstance(player, str) else player
     who = operator or f"scripted:{player if isinstance(player, str) else 'custom'}"
@@ -107,7 +109,7 @@ def game_stream(player: str | Player | None = "ranger", *, robots: int = 3, tick
         yield from _step(pos, wp, vel, paused, ids, rng, lo, hi, t, dt_s)
 
 
-def _step(pos, wp, vel, paused, ids, rng, lo, hi, t, dt_s) -> Iterator[tuple[str, object]]:
+def _step(pos, wp, vel, paused, ids, rng, lo, hi, t, dt_s) -> Iterator[tuple[str, Message]]:
     for j in range(len(ids)):
         to = wp[j] - pos[j]
         dist = float(np.hypot(*to))

@@ -32,6 +32,7 @@ from swarm.messages import (
     Command,
     DropCounter,
     Event,
+    Message,
     Path,
     Point,
     Pose,
@@ -114,7 +115,7 @@ class Agent:
         self.avoid: tuple[tuple[float, float], ...] = ()
         self.parked: frozenset[tuple[float, float]] = frozenset()
         self.t_s = 0.0
-        self.out: list[tuple[str, object]] = []
+        self.out: list[tuple[str, Message]] = []
         self.finished = False
 
     # ---- inputs -------------------------------------------------------------------------
@@ -394,7 +395,9 @@ def main(options: AgentOptions, bus_options: bus.BusOptions,
         signal.signal(sig, lambda *_: stop.set())
     with bus.open_session(bus_options) as session:
         inbox = bus.Inbox(session)
-        pubs = bus.Publishers(session)
+        pubs = bus.Publishers(session, [
+            keys.robot(agent.id, topic) for topic in ("truth", "pose", "state", "path", "row")]
+            + [keys.auction(f"bid/{agent.id}"), keys.event])
         for key in (keys.clock, keys.robot("*", "pose"), keys.robot("*", "state"),
                     keys.robot("*", "row"), keys.robot(agent.id, "cmd"), keys.fleet_cmd,
                     keys.auction("announce"), keys.auction("award"), keys.event):
@@ -407,7 +410,7 @@ def main(options: AgentOptions, bus_options: bus.BusOptions,
                 continue
             agent.handle(*item)
             for key, msg in agent.out:
-                pubs.put(key, encode(msg))  # type: ignore[arg-type]
+                pubs.put(key, encode(msg))
             agent.out.clear()
         token.undeclare()
     if agent.drops.total:

@@ -90,7 +90,7 @@ class Grid:
 
     @property
     def shape(self) -> tuple[int, int]:
-        return self.free.shape  # type: ignore[return-value]
+        return self.free.shape
 
     def cell(self, x: float, y: float) -> tuple[int, int]:
         ny, nx = self.free.shape
@@ -139,7 +139,8 @@ class GameConfig:
         if len(set(pids)) != len(pids) or not pids:
             raise ConfigError(f"{where}: interest point ids must be unique and at least one")
         grid = self.grid
-        for thing in (*self.robots, *self.points):
+        things: tuple[RobotStart | InterestPoint, ...] = (*self.robots, *self.points)
+        for thing in things:
             if not grid.is_free(thing.x_m, thing.y_m):
                 raise ConfigError(f"{where}: {thing.id} at ({thing.x_m}, {thing.y_m}) is "
                                   f"inside a wall or closer than {CLEARANCE_M} m to one")
@@ -161,14 +162,14 @@ class GameConfig:
             kept = {r.id for r in robots}
             points = tuple(p for p in self.points if p.robot is None or p.robot in kept)
             return GameConfig(self.name, self.arena, robots, points, self.source)
-        robots = list(self.robots)
+        grown = list(self.robots)
         for x, y in self._spare_starts():
-            if len(robots) == n:
+            if len(grown) == n:
                 break
-            robots.append(RobotStart(f"r{len(robots) + 1}", x, y, 0.0))
-        if len(robots) < n:
-            raise ConfigError(f"--robots {n}: the arena has start places for {len(robots)}")
-        return GameConfig(self.name, self.arena, tuple(robots), self.points, self.source)
+            grown.append(RobotStart(f"r{len(grown) + 1}", x, y, 0.0))
+        if len(grown) < n:
+            raise ConfigError(f"--robots {n}: the arena has start places for {len(grown)}")
+        return GameConfig(self.name, self.arena, tuple(grown), self.points, self.source)
 
     def _spare_starts(self) -> list[tuple[float, float]]:
         """Free places 0.3 m apart, nearest the configured starts first."""

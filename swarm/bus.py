@@ -15,15 +15,18 @@ import queue
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path as FilePath
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import zenoh
+
+if TYPE_CHECKING:
+    from swarm.messages import Message
 
 log = logging.getLogger(__name__)
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 LEASE_MS = 1000
-BLOCK_CLOSE_US = 250_000
+ROUTER_BLOCK_CLOSE_US = 250_000
 
 
 @dataclass(frozen=True)
@@ -70,10 +73,6 @@ def make_config(options: BusOptions, mode: str = "client") -> zenoh.Config:
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("transport/link/tx/lease", str(LEASE_MS))
     conf.insert_json5("transport/link/tx/keep_alive", "4")
-    # a link whose queue stays full this long (a cut cable) is closed, so one dead
-    # subscriber cannot stall a router for zenoh's default 5 s
-    conf.insert_json5("transport/link/tx/queue/congestion_control/block/wait_before_close",
-                      str(BLOCK_CLOSE_US))
     connect = list(options.connect)
     if not connect and mode == "client" and not options.zenoh_config:
         connect = [DEFAULT_ENDPOINT]
@@ -84,12 +83,21 @@ def make_config(options: BusOptions, mode: str = "client") -> zenoh.Config:
         listen = [DEFAULT_ENDPOINT]
     if listen:
         conf.insert_json5("listen/endpoints", json.dumps(listen))
+    if mode == "router":
+        # messages that cannot be dropped (declarations, liveliness) wait this long for a
+        # dead link's queue before the router closes that link, instead of zenoh's 5 s
+        # during which it forwards nothing to anyone (eclipse-zenoh/zenoh#1876)
+        conf.insert_json5("transport/link/tx/queue/congestion_control/block/wait_before_close",
+                          str(ROUTER_BLOCK_CLOSE_US))
     if mode == "client":
         conf.insert_json5("connect/timeout_ms", "5000")
     return conf
 
 
 def open_session(options: BusOptions, mode: str = "client") -> zenoh.Session:
+    """Open a zenoh session; zenoh's own log goes to stderr when RUST_LOG is set
+    (e.g. ``RUST_LOG=zenoh=info``)."""
+    zenoh.try_init_log_from_env()
     conf = make_config(options, mode)
     try:
         return zenoh.open(conf)
@@ -139,7 +147,7 @@ class Keys:
         return key[len(self.prefix) + 1:] if key.startswith(self.prefix + "/") else key
 
 
-def message_type(relative_key: str) -> type | None:
+def message_type(relative_key: str) -> type[Message] | None:
     """The message class carried on a key (relative to the session prefix)."""
     from swarm import messages as m
 
@@ -151,10 +159,14 @@ def message_type(relative_key: str) -> type | None:
     if parts == ["fleet", "cmd"]:
         return m.Command
     if len(parts) == 3 and parts[0] == "robot":
-        return {"truth": m.Pose, "pose": m.Pose, "state": m.RobotState, "path": m.Path,
-                "cmd": m.Command, "row": m.RightOfWay}.get(parts[2])
+        by_topic: dict[str, type[Message]] = {
+            "truth": m.Pose, "pose": m.Pose, "state": m.RobotState, "path": m.Path,
+            "cmd": m.Command, "row": m.RightOfWay}
+        return by_topic.get(parts[2])
     if parts == ["tracker", "status"]:
         return m.TrackerStatus
+    if parts == ["recorder", "status"]:
+        return m.RecorderStatus
     if len(parts) == 3 and parts[0] == "operator" and parts[2] == "status":
         return m.OperatorStatus
     if parts[:1] == ["auction"]:
@@ -225,17 +237,33 @@ class Inbox:
 
 
 class Publishers:
-    """Publishers declared once per key and reused."""
+    """Publishers declared once per key and reused.
 
-    def __init__(self, session: zenoh.Session) -> None:
+    Congestion control is zenoh's DROP (the link stays reliable; only a queue
+    still full after 1 ms drops). BLOCK would be lossless for a slow consumer,
+    but one dead link then stalls the router for every other process until the
+    link comes back (eclipse-zenoh/zenoh#1876): a cut cable froze a whole team.
+    Lossless delivery to healthy consumers comes from flow control instead: in
+    lockstep nobody is more than one tick ahead, and the world stays within
+    0.9 s of sim time of what the recorder has on disk.
+
+    Declarations are never droppable, and one that the router must forward to a
+    dead link stalls it the same way, so processes declare the publishers they
+    know they will need up front (``keys``), not in the middle of a game."""
+
+    def __init__(self, session: zenoh.Session, keys: Iterable[str] = ()) -> None:
         self.session = session
         self._pubs: dict[str, zenoh.Publisher] = {}
+        for key in keys:
+            self._declare(key)
+
+    def _declare(self, key: str) -> zenoh.Publisher:
+        pub = self._pubs[key] = self.session.declare_publisher(
+            key, congestion_control=zenoh.CongestionControl.DROP)
+        return pub
 
     def put(self, key: str, payload: bytes) -> None:
-        pub = self._pubs.get(key)
-        if pub is None:
-            pub = self._pubs[key] = self.session.declare_publisher(
-                key, congestion_control=zenoh.CongestionControl.BLOCK)
+        pub = self._pubs.get(key) or self._declare(key)
         pub.put(payload)
 
 

@@ -35,7 +35,7 @@ class _Message(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
                 raise ValueError(f"field {field!r} is {value}, expected a finite number")
 
 
-class Tick(_Message):
+class Tick(_Message, frozen=True):
     """The world clock: tick ``seq`` is world time ``t_s``; agents step to it."""
 
     seq: int
@@ -44,7 +44,7 @@ class Tick(_Message):
     mode: Literal["lockstep", "realtime"]
 
 
-class Pose(_Message):
+class Pose(_Message, frozen=True):
     """A robot's pose in the arena frame (x right, y up, yaw from +x)."""
 
     robot: RobotId
@@ -58,7 +58,7 @@ class Pose(_Message):
     source: Literal["sim", "tracker", "hardware"]
 
 
-class RobotState(_Message):
+class RobotState(_Message, frozen=True):
     """What an agent reports once per tick; the lockstep barrier waits for it."""
 
     robot: RobotId
@@ -79,7 +79,7 @@ class RobotState(_Message):
     pauses_by: dict[Name, int] = {}
 
 
-class Path(_Message):
+class Path(_Message, frozen=True):
     """The waypoints an agent follows to ``goal``, sent on every (re)plan."""
 
     robot: RobotId
@@ -94,7 +94,7 @@ class Path(_Message):
                 raise ValueError("waypoint is not finite")
 
 
-class Command(_Message):
+class Command(_Message, frozen=True):
     """An operator's command to one robot (``robot/<id>/cmd``) or all (``fleet/cmd``)."""
 
     op: Literal["pause", "resume", "toggle", "set_policy"]
@@ -105,7 +105,7 @@ class Command(_Message):
     view_t_s: float | None = None
 
 
-class RightOfWay(_Message):
+class RightOfWay(_Message, frozen=True):
     """Right-of-way negotiation between two robots (the paper's section 5)."""
 
     robot: RobotId
@@ -116,13 +116,13 @@ class RightOfWay(_Message):
     t_s: float
 
 
-class Point(_Message):
+class Point(_Message, frozen=True):
     id: Name
     x_m: float
     y_m: float
 
 
-class Announce(_Message):
+class Announce(_Message, frozen=True):
     """Auction round ``round``: the interest points still to allocate."""
 
     round: int
@@ -130,7 +130,7 @@ class Announce(_Message):
     robots: list[RobotId]
 
 
-class Bid(_Message):
+class Bid(_Message, frozen=True):
     """A robot's bid in a round: its cheapest point and the marginal A* cost."""
 
     robot: RobotId
@@ -139,14 +139,14 @@ class Bid(_Message):
     cost_m: float
 
 
-class Award(_Message):
+class Award(_Message, frozen=True):
     round: int
     point: Name
     robot: RobotId
     cost_m: float
 
 
-class Event(_Message):
+class Event(_Message, frozen=True):
     """Something that happened: collision, goal_reached, mission_complete, ..."""
 
     kind: Name
@@ -155,7 +155,7 @@ class Event(_Message):
     detail: dict[str, Any] = {}
 
 
-class TrackerStatus(_Message):
+class TrackerStatus(_Message, frozen=True):
     """The tracker's report for tick ``seq`` (it is in the lockstep barrier)."""
 
     seq: int
@@ -166,7 +166,7 @@ class TrackerStatus(_Message):
     dropped: int = 0
 
 
-class OperatorStatus(_Message):
+class OperatorStatus(_Message, frozen=True):
     """A scripted operator's report for tick ``seq``, sent after its commands of that tick.
 
     In lockstep the world waits for it (``clickswarm world --wait-for operator:ID``),
@@ -179,8 +179,21 @@ class OperatorStatus(_Message):
     dropped: int = 0
 
 
+class RecorderStatus(_Message, frozen=True):
+    """The recorder's report: every message up to tick ``seq`` is on disk.
+
+    In lockstep the world keeps at most ``RECORDER_SLACK_S`` of sim time ahead of
+    it (``--wait-for recorder``), so a recorder killed at any moment loses less
+    than a second of the game."""
+
+    seq: int
+    t_s: float
+    messages: int = 0
+    dropped: int = 0
+
+
 Message = (Tick | Pose | RobotState | Path | Command | RightOfWay | Announce | Bid | Award
-           | Event | TrackerStatus | OperatorStatus)
+           | Event | TrackerStatus | OperatorStatus | RecorderStatus)
 M = TypeVar("M", bound=_Message)
 
 _encoder = msgspec.json.Encoder()

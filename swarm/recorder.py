@@ -36,6 +36,7 @@ import threading
 import time
 import uuid
 from collections import Counter, defaultdict
+from collections.abc import Callable
 from pathlib import Path as FilePath
 from typing import Any
 
@@ -50,6 +51,7 @@ log = logging.getLogger(__name__)
 
 FLUSH_S = 0.01  # at most this often (wall time) ...
 FLUSH_SIM_S = 0.25  # ... once this much sim time went by ...
+STATUS_KEY = "recorder/status"
 FLUSH_MAX_S = 0.25  # ... or this much wall time (realtime games: 4 flushes a second)
 VISUALS_S = 0.1  # robot visuals (not needed to read the file back) at most this often
 APPLICATION_ID = "clickswarm"
@@ -138,21 +140,27 @@ def open_stream(out: str, viewer: str | None) -> Any:
     return Tee(rec, live)
 
 
+def up(x: float, y: float) -> tuple[float, float]:
+    """Arena (y up) to rerun's 2D view (y down): the visual layer draws (x, -y) so the
+    arena looks as it does from above in the console. Stored payloads are untouched."""
+    return (x, -y)
+
+
 def log_arena(rec: Any, game: arena_mod.GameConfig) -> None:
     import rerun as rr
 
     a = game.arena
-    rec.log("arena/walls", rr.LineStrips2D([[(w.x0, w.y0), (w.x1, w.y1)] for w in a.walls],
+    rec.log("arena/walls", rr.LineStrips2D([[up(w.x0, w.y0), up(w.x1, w.y1)] for w in a.walls],
                                            radii=a.wall_thickness_m / 2,
                                            colors=(90, 90, 90)), static=True)
     if a.rooms:
-        rec.log("arena/rooms", rr.Boxes2D(mins=[(r[0], r[1]) for r in a.rooms],
+        rec.log("arena/rooms", rr.Boxes2D(mins=[up(r[0], r[3]) for r in a.rooms],
                                           sizes=[(r[2] - r[0], r[3] - r[1]) for r in a.rooms],
                                           colors=(200, 200, 200)), static=True)
-    rec.log("arena/points", rr.Points2D([(p.x_m, p.y_m) for p in game.points],
+    rec.log("arena/points", rr.Points2D([up(p.x_m, p.y_m) for p in game.points],
                                         labels=[p.id for p in game.points],
                                         radii=0.03, colors=(230, 200, 0)), static=True)
-    rec.log("arena/starts", rr.Points2D([(r.x_m, r.y_m) for r in game.robots],
+    rec.log("arena/starts", rr.Points2D([up(r.x_m, r.y_m) for r in game.robots],
                                         labels=[r.id for r in game.robots],
                                         radii=0.02, colors=(120, 120, 200)), static=True)
 
@@ -175,8 +183,8 @@ def log_robots(rec: Any, entity: str, arrivals: list[int], ticks: list[int], tim
     import rerun as rr
 
     a = np.array(rows, dtype=np.float64)
-    xy = a[:, 0:2]
-    heading = 2 * a[:, 3:4] * np.column_stack([np.cos(a[:, 2]), np.sin(a[:, 2])])
+    xy = a[:, 0:2] * (1.0, -1.0)  # see up()
+    heading = 2 * a[:, 3:4] * np.column_stack([np.cos(a[:, 2]), -np.sin(a[:, 2])])
     colours = a[:, 5:8].astype(np.uint8)
     rec.send_columns(entity,
                      indexes=[rr.TimeColumn(ARRIVAL, sequence=arrivals),
@@ -190,7 +198,8 @@ def log_robots(rec: Any, entity: str, arrivals: list[int], ticks: list[int], tim
 def log_path(rec: Any, entity: str, path: m.Path) -> None:
     import rerun as rr
 
-    rec.log(entity, rr.LineStrips2D([path.waypoints] if path.waypoints else [],
+    rec.log(entity, rr.LineStrips2D([[up(x, y) for x, y in path.waypoints]]
+                                    if path.waypoints else [],
                                     radii=0.008, colors=(60, 110, 220), labels=[path.goal]))
 
 
@@ -248,6 +257,8 @@ class Recorder:
     def handle(self, kind: str, key: str, payload: bytes) -> bool:
         """Record one sample; True when it was the Event ``game_end``."""
         rel = self.keys.relative(key)
+        if rel == STATUS_KEY:
+            return False  # its own report: what it says is in the file already
         if kind.startswith("liveliness"):
             self._row(rel, LIVELINESS, kind.rsplit(":", 1)[-1])
             return False
@@ -380,8 +391,15 @@ def main(options: bus.BusOptions, out: str, viewer: str | None, config: str | No
         recorder = Recorder(rec, keys, game)
         token = session.liveliness().declare_token(keys.alive("recorder", "recorder"))
         log.info("recording session %s to %s", options.session, out)
+        status = session.declare_publisher(keys(STATUS_KEY))
+
+        def report() -> None:
+            status.put(messages.encode(messages.RecorderStatus(
+                seq=recorder.tick, t_s=recorder.t_s, messages=recorder.recorded,
+                dropped=recorder.drops.total)))
+
         try:
-            _loop(inbox, recorder, stop)
+            _loop(inbox, recorder, stop, report)
         finally:
             token.undeclare()
             recorder.flush()
@@ -391,7 +409,8 @@ def main(options: bus.BusOptions, out: str, viewer: str | None, config: str | No
     return 0
 
 
-def _loop(inbox: bus.Inbox, recorder: Recorder, stop: threading.Event) -> None:
+def _loop(inbox: bus.Inbox, recorder: Recorder, stop: threading.Event,
+          report: Callable[[], None]) -> None:
     last = last_visuals = time.monotonic()
     while not stop.is_set():
         now = time.monotonic()
@@ -406,6 +425,7 @@ def _loop(inbox: bus.Inbox, recorder: Recorder, stop: threading.Event) -> None:
                                          recorder.t_s - recorder.flushed_t_s >= FLUSH_SIM_S):
             visuals = now - last_visuals >= VISUALS_S
             recorder.flush(visuals)
+            report()
             last = now
             last_visuals = now if visuals else last_visuals
     for item in inbox.drain():  # what arrived before the signal

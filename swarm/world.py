@@ -37,6 +37,7 @@ from swarm.messages import (
     OperatorStatus,
     Point,
     Pose,
+    RecorderStatus,
     RobotState,
     Tick,
     TrackerStatus,
@@ -49,6 +50,7 @@ COLLISION_M = 2 * ROBOT_RADIUS_M
 STARTUP_TIMEOUT_S = 60.0
 BARRIER_TIMEOUT_S = 5.0
 BID_TIMEOUT_S = 10.0
+RECORDER_SLACK_S = 0.9  # lockstep: never more than this sim time ahead of the recorder
 
 
 @dataclass(frozen=True)
@@ -59,7 +61,7 @@ class WorldOptions:
     dt_s: float = 0.1
     max_sim_time_s: float = 600.0
     seed: int = 0
-    wait_for: tuple[str, ...] = ()  # "tracker", "operator:ID" (every tick), "recorder" (start)
+    wait_for: tuple[str, ...] = ()  # "tracker", "operator:ID", "recorder" (within a slack)
     summary: str | None = None
     speed: float = 1.0  # realtime only: sim seconds per wall second
 
@@ -109,6 +111,7 @@ class World:
         self.in_contact: set[tuple[str, str]] = set()
         self.min_pair_m = math.inf
         self.tracker: TrackerStatus | None = None
+        self.recorder: RecorderStatus | None = None
         self.operators: dict[str, OperatorStatus] = {}
         self.stop = threading.Event()
         self.round = 0
@@ -138,6 +141,9 @@ class World:
         elif isinstance(msg, TrackerStatus):
             self.tracker = msg
             self.acks["tracker"] = msg.seq
+        elif isinstance(msg, RecorderStatus):
+            self.recorder = msg
+            self.acks["recorder"] = msg.seq
         elif isinstance(msg, OperatorStatus) and parts[1] == msg.operator:
             self.operators[msg.operator] = msg
             self.acks[f"operator:{msg.operator}"] = msg.seq
@@ -209,8 +215,10 @@ class World:
             self.bids.clear()
             self.publish(self.keys.auction("announce"),
                          Announce(round=round_, points=pts, robots=bidders))
-            self.pump(lambda b=bidders: all(r in self.bids or self.robots[r].lost for r in b),
-                      BID_TIMEOUT_S)
+            def all_bid(b: list[str] = bidders) -> bool:
+                return all(r in self.bids or self.robots[r].lost for r in b)
+
+            self.pump(all_bid, BID_TIMEOUT_S)
             award = winner(round_, self.bids.values())  # bids of other rounds are ignored
             if award is None:
                 log.warning("auction round %d: no bids for %s", round_, [p.id for p in pts])
@@ -235,8 +243,9 @@ class World:
         robots_done = all(s.lost or s.joined_at >= seq or
                           (s.state is not None and s.state.seq >= seq)
                           for s in self.robots.values())
-        others_done = all(self.acks.get(w, -1) >= seq for w in self.options.wait_for
-                          if w in self.alive_others and w != "recorder")
+        slack = {"recorder": int(RECORDER_SLACK_S / self.options.dt_s)}
+        others_done = all(self.acks.get(w, -1) >= seq - slack.get(w, 0)
+                          for w in self.options.wait_for if w in self.alive_others)
         return robots_done and others_done
 
     def referee(self) -> None:
@@ -331,6 +340,9 @@ class World:
             summary["tracker"] = {"frames": self.tracker.frames,
                                   "rms_error_m": self.tracker.rms_error_m,
                                   "dropped": self.tracker.dropped}
+        if self.recorder is not None:
+            summary["recorder"] = {"messages": self.recorder.messages,
+                                   "dropped": self.recorder.dropped}
         for name, status in sorted(self.operators.items()):
             summary.setdefault("operators", {})[name] = {"commands": status.commands,
                                                          "dropped": status.dropped}
@@ -345,14 +357,15 @@ def main(options: WorldOptions, bus_options: bus.BusOptions,
     keys = bus.Keys(bus_options.session)
     with bus.open_session(bus_options) as session:
         inbox = bus.Inbox(session)
-        pubs = bus.Publishers(session)
+        pubs = bus.Publishers(session, [keys.clock, keys.event, keys.auction("announce"),
+                                        keys.auction("award")])
         world = World(options, game, keys, lambda k, m: pubs.put(k, encode(m)), inbox)
         if stop is not None:
             world.stop = stop
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, lambda *_: world.stop.set())
         for key in (keys.robot("*", "state"), keys.robot("*", "truth"), keys.auction("bid/*"),
-                    keys("tracker/status"), keys("operator/*/status")):
+                    keys("tracker/status"), keys("recorder/status"), keys("operator/*/status")):
             inbox.subscribe(key)
         inbox.subscribe(keys("alive/**"), kind="liveliness")
         token = session.liveliness().declare_token(keys.alive("world", "world"))
@@ -378,7 +391,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--wait-for", action="append", default=[],
                    metavar="tracker|operator:ID|recorder",
                    help="wait for this process to join; in lockstep also wait for the tracker's "
-                   "and scripted operators' report each tick")
+                   "and scripted operators' report of each tick, and stay within "
+                   f"{RECORDER_SLACK_S} sim s of what the recorder has on disk")
     p.add_argument("--summary", metavar="FILE", help="write the game summary JSON here")
     p.add_argument("--speed", type=float, default=1.0,
                    help="realtime mode: sim seconds per wall second (default 1)")

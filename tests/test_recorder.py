@@ -140,9 +140,16 @@ def test_sigkill_loses_at_most_one_second_of_sim_time(router: str, tmp_path: Pat
         with bus.open_session(bus.BusOptions(connect=(router,), session=SESSION)) as session:
             wait_alive(session, keys, "recorder")
             pubs = bus.Publishers(session)
+            on_disk = [-1]
+            sub = session.declare_subscriber(keys("recorder/status"), lambda s: on_disk.append(
+                m.decode(m.RecorderStatus, s.payload.to_bytes()).seq))
             start = time.monotonic()
             kill_at = 3 * rate_hz  # 3 s of wall time
             for k in range(1, kill_at + 2):
+                # as the world does in lockstep: stay within 0.9 s of sim time of the disk
+                wait_until = time.monotonic() + 5
+                while on_disk[-1] < k - 9 and time.monotonic() < wait_until:
+                    time.sleep(0.0005)
                 if k == kill_at:
                     os.kill(proc.pid, signal.SIGKILL)
                     proc.wait(timeout=10)
@@ -156,6 +163,7 @@ def test_sigkill_loses_at_most_one_second_of_sim_time(router: str, tmp_path: Pat
                 delay = start + k / rate_hz - time.monotonic()
                 if delay > 0:
                     time.sleep(delay)
+            del sub
     finally:
         stop_process(proc)
     assert proc.returncode == -signal.SIGKILL

@@ -48,6 +48,12 @@ def rotation_down(yaw_deg: float, pitch_deg: float, roll_deg: float) -> np.ndarr
     return ry @ rx @ _R_DOWN @ rz.T
 
 
+def _vec3(v: np.ndarray) -> tuple[float, float, float]:
+    """A 3-vector (any shape with three elements) as a tuple of Python floats."""
+    x, y, z = (float(a) for a in np.ravel(v))
+    return x, y, z
+
+
 @dataclass(frozen=True)
 class Camera:
     """One camera: name, image size, intrinsics, distortion and world-to-camera pose."""
@@ -80,9 +86,10 @@ class Camera:
         R = rotation_down(yaw_deg, pitch_deg, roll_deg)
         t = -R @ np.asarray(position_m, dtype=np.float64)
         rvec, _ = cv2.Rodrigues(R)
-        return cls(name, size[0], size[1], *intrinsics, tuple(dist),  # type: ignore[arg-type]
-                   tuple(float(v) for v in rvec.ravel()),  # type: ignore[arg-type]
-                   tuple(float(v) for v in t))  # type: ignore[arg-type]
+        fx, fy, cx, cy = intrinsics
+        k1, k2, p1, p2, k3 = dist
+        return cls(name, size[0], size[1], fx, fy, cx, cy, (k1, k2, p1, p2, k3),
+                   _vec3(rvec), _vec3(t))
 
     @property
     def centre_m(self) -> np.ndarray:
@@ -90,8 +97,7 @@ class Camera:
         return -self.R.T @ np.asarray(self.tvec)
 
     def with_pose(self, rvec: np.ndarray, tvec: np.ndarray) -> Camera:
-        return replace(self, rvec=tuple(float(v) for v in np.ravel(rvec)),
-                       tvec=tuple(float(v) for v in np.ravel(tvec)))
+        return replace(self, rvec=_vec3(rvec), tvec=_vec3(tvec))
 
     def scaled(self, factor: float) -> Camera:
         """The same camera with the image resampled by ``factor`` (pixel centres kept)."""

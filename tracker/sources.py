@@ -117,7 +117,7 @@ def write_videos(pattern: str, grid: Grid, frame_sets: Sequence[Sequence[np.ndar
     writers = []
     try:
         for cam, path in zip(grid.cameras, paths, strict=True):
-            w = cv2.VideoWriter(path, cv2.VideoWriter_fourcc(*"FFV1"), fps,
+            w = cv2.VideoWriter(path, cv2.VideoWriter.fourcc(*"FFV1"), fps,
                                 (cam.width_px, cam.height_px), isColor=False)
             if not w.isOpened():
                 raise ValueError(f"video {path}: cannot write FFV1 (lossless) video")

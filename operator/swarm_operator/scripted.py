@@ -63,7 +63,7 @@ class _Game:
                 self.expected.difference_update(event.robots)
             return None
         if len(parts) == 3 and parts[0] == "robot" and parts[2] in ("pose", "state"):
-            cls = Pose if parts[2] == "pose" else RobotState
+            cls: type[Pose] | type[RobotState] = Pose if parts[2] == "pose" else RobotState
             msg = self.drops.decode(cls, key, payload)
             if msg is None or msg.robot != parts[1]:
                 if msg is not None:
