@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import re
 import signal
 import subprocess
@@ -106,54 +107,41 @@ def _same_but_drops(dirty, clean):
     return a == b
 
 
-def _started_pids(stderr: str) -> dict[str, int]:
-    return {f"{m[1]} {m[2]}": int(m[3]) for m in
-            re.finditer(r"clickswarm: started (\w+) (\S+) pid (\d+)", stderr)}
-
-
-def test_ctrl_c_leaves_no_process():
+def _realtime_play(act) -> tuple[subprocess.Popen, dict[str, int], str]:
+    """Start a realtime ``clickswarm play``, read the five 'started' lines, let it run
+    a second, then ``act(proc, pids)``; returns the process, the pids and its stderr."""
     proc = subprocess.Popen([sys.executable, "-m", "swarm.cli", "play", "--config", "A",
                              "--mode", "realtime", "--max-sim-time", "60"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lines = []
+    lines: list[str] = []
     try:
         deadline = time.monotonic() + 30
         while time.monotonic() < deadline and len(lines) < 5:
             lines.append(proc.stderr.readline())
+        pids = {f"{m[1]} {m[2]}": int(m[3]) for m in
+                re.finditer(r"clickswarm: started (\w+) (\S+) pid (\d+)", "".join(lines))}
         time.sleep(1.0)
-        proc.send_signal(signal.SIGINT)
+        act(proc, pids)
         _, err = proc.communicate(timeout=20)
     finally:
         if proc.poll() is None:
             proc.kill()
-    pids = _started_pids("".join(lines))
+    time.sleep(0.5)
+    return proc, pids, err
+
+
+def test_ctrl_c_leaves_no_process():
+    proc, pids, _ = _realtime_play(lambda proc, pids: proc.send_signal(signal.SIGINT))
     assert set(pids) == {"router router", "world world", "agent r1", "agent r2", "agent r3"}
     assert proc.returncode == 130
-    time.sleep(0.5)
     assert [p for p in pids.values() if pid_alive(p)] == []
 
 
 def test_world_crash_stops_every_process():
-    proc = subprocess.Popen([sys.executable, "-m", "swarm.cli", "play", "--config", "A",
-                             "--mode", "realtime", "--max-sim-time", "60"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lines = []
-    try:
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline and len(lines) < 5:
-            lines.append(proc.stderr.readline())
-        pids = _started_pids("".join(lines))
-        time.sleep(1.0)
-        import os
-
-        os.kill(pids["world world"], signal.SIGKILL)
-        _, err = proc.communicate(timeout=20)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    proc, pids, err = _realtime_play(
+        lambda proc, pids: os.kill(pids["world world"], signal.SIGKILL))
     assert proc.returncode == 1
     assert "world" in err and "every process stopped" in err
-    time.sleep(0.5)
     assert [p for p in pids.values() if pid_alive(p)] == []
 
 
