@@ -163,7 +163,9 @@ def main(options: bus.BusOptions, tracker: TrackerOptions,
             inbox.subscribe(keys.robot("*", "truth"))
             inbox.subscribe(keys.alive("agent"), kind="liveliness")
             inbox.subscribe(keys.event)
-            node = TrackerNode(keys, bus.Publishers(session), Pipeline(grid), source)
+            # declared up front: a declaration mid-game can stall the router (bus.Publishers)
+            pubs = bus.Publishers(session, [keys("tracker/status")])
+            node = TrackerNode(keys, pubs, Pipeline(grid), source)
             log.info("tracker: %d cameras, source %s", len(grid.cameras), tracker.source)
             while not stop.is_set() and not node.done:
                 item = inbox.get(timeout=0.1)

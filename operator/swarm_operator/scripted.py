@@ -122,9 +122,10 @@ def main(options: bus.BusOptions, persona: str, seed: int = 0, ident: str | None
         for key in (keys.clock, keys.event, keys.robot("*", "pose"), keys.robot("*", "state")):
             inbox.subscribe(key)
         inbox.subscribe(keys.alive("agent"), kind="liveliness")
-        pubs = bus.Publishers(session)
-        token = session.liveliness().declare_token(keys.alive("operator", ident))
         status_key = keys(f"operator/{ident}/status")
+        # declared up front: a declaration mid-game can stall the router (see bus.Publishers)
+        pubs = bus.Publishers(session, [status_key, *(keys.robot(r, "cmd") for r in robots)])
+        token = session.liveliness().declare_token(keys.alive("operator", ident))
         log.info("operator %s (%s, seed %d) on the bus", ident, player.issued_by, seed)
         ticks: collections.deque[Tick] = collections.deque()
         while not stop.is_set() and not game.over:
