@@ -27,7 +27,7 @@ from swarm.features import state_vector
 from swarm.policies import Decision, Neighbour, Observation, register
 
 DWELL_S = 1.0
-MAX_PAUSE_S = 10.0
+MAX_PAUSE_S = 5.0
 GUARD_M = 0.25
 MODES = ("hold", "toggle")
 
