@@ -218,17 +218,15 @@ class Agent:
             self._update_estimate(v, w, dt)
         self._advance()
         paused_now = self.goal is not None and not go
+        cause = ("operator" if self.operator_paused else "failsafe" if failsafe
+                 else decision.reason or "policy") if paused_now else ""
         if paused_now and not self.paused:
-            cause = ("operator" if self.operator_paused else "failsafe" if failsafe
-                     else decision.reason or "policy")
             self.metrics.pauses += 1
             self.metrics.by[cause] += 1
         if paused_now:
             self.metrics.pause_time_s += dt
         self.paused = paused_now
-        cause = ("operator" if self.operator_paused else "failsafe" if failsafe
-                 else decision.reason or "policy") if paused_now else ""
-        self._publish(tick, decision, cause)
+        self._publish(tick, cause)
 
     def _apply_commands(self) -> None:
         for cmd in self.commands:
@@ -328,18 +326,14 @@ class Agent:
         if self.options.pose_source == "sim":
             self.estimate = PoseEstimate(self.drive.x, self.drive.y, self.drive.yaw)
             return
+        # the tracker's pose is one tick old (or, unseen, dead reckoning goes on from the
+        # estimate): propagate it by this tick's command
         tp = self.tracker_pose
-        if tp is not None and self.t_s - tp.t_s <= STALE_S:
-            base = PoseEstimate(tp.x_m, tp.y_m, tp.yaw_rad)
-            # the tracker's pose is one tick old: propagate it by this tick's command
-            self.estimate = PoseEstimate(base.x_m + v * dt * math.cos(base.yaw_rad),
-                                         base.y_m + v * dt * math.sin(base.yaw_rad),
-                                         wrap(base.yaw_rad + w * dt))
-        else:
-            e = self.estimate
-            self.estimate = PoseEstimate(e.x_m + v * dt * math.cos(e.yaw_rad),
-                                         e.y_m + v * dt * math.sin(e.yaw_rad),
-                                         wrap(e.yaw_rad + w * dt))
+        base = PoseEstimate(tp.x_m, tp.y_m, tp.yaw_rad) \
+            if tp is not None and self.t_s - tp.t_s <= STALE_S else self.estimate
+        self.estimate = PoseEstimate(base.x_m + v * dt * math.cos(base.yaw_rad),
+                                     base.y_m + v * dt * math.sin(base.yaw_rad),
+                                     wrap(base.yaw_rad + w * dt))
 
     def _advance(self) -> None:
         while self.waypoints and math.hypot(self.waypoints[0][0] - self.estimate.x_m,
@@ -364,7 +358,7 @@ class Agent:
     def _rounded(points: tuple[tuple[float, float], ...]) -> set[tuple[float, float]]:
         return {(round(x, 2), round(y, 2)) for x, y in points}
 
-    def _publish(self, tick: Tick, decision: Decision, cause: str) -> None:
+    def _publish(self, tick: Tick, cause: str) -> None:
         x, y, yaw, vx, vy = self.drive.truth()
         truth = Pose(robot=self.id, seq=tick.seq, t_s=tick.t_s, x_m=x, y_m=y, yaw_rad=yaw,
                      vx_mps=vx, vy_mps=vy, source="sim")

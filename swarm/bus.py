@@ -12,7 +12,7 @@ import argparse
 import json
 import logging
 import queue
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path as FilePath
 from typing import TYPE_CHECKING, Any
@@ -275,5 +275,3 @@ def alive_ids(session: zenoh.Session, keys: Keys, role: str, timeout: float = 1.
             ids.append(str(reply.ok.key_expr).rsplit("/", 1)[-1])
     return sorted(ids)
 
-
-Handler = Callable[[str, bytes], None]
