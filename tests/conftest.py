@@ -6,6 +6,8 @@ import os
 import signal
 import subprocess
 import sys
+import threading
+import time
 from collections.abc import Iterator
 
 import pytest
@@ -59,3 +61,44 @@ def pid_alive(pid: int) -> bool:
             return f.read().split(")")[-1].split()[0] != "Z"
     except FileNotFoundError:
         return False
+
+
+class Listener:
+    """Collects the decoded messages of a session, with their arrival times, on a
+    thread of the test process; ``close()`` stops it."""
+
+    def __init__(self, session, keys, suffixes: list[str]) -> None:
+        from swarm import bus
+
+        self.items: list[tuple[float, str, object]] = []
+        self.lock = threading.Lock()
+        self.inbox = bus.Inbox(session)
+        for s in suffixes:
+            self.inbox.subscribe(keys(s))
+        self.keys = keys
+        self.stop = threading.Event()
+        self.thread = threading.Thread(target=self._run, daemon=True)
+        self.thread.start()
+
+    def _run(self) -> None:
+        from swarm import bus, messages
+
+        while not self.stop.is_set():
+            item = self.inbox.get(timeout=0.05)
+            if item is None:
+                continue
+            rel = self.keys.relative(item[1])
+            msg = messages.decode(bus.message_type(rel), item[2])
+            with self.lock:
+                self.items.append((time.monotonic(), rel, msg))
+
+    def timed(self, cls) -> list[tuple[float, object]]:
+        with self.lock:
+            return [(t, m) for t, _, m in self.items if isinstance(m, cls)]
+
+    def of(self, cls) -> list:
+        return [m for _, m in self.timed(cls)]
+
+    def close(self) -> None:
+        self.stop.set()
+        self.thread.join(2)

@@ -13,7 +13,7 @@ import threading
 import time
 
 import pytest
-from conftest import pid_alive
+from conftest import Listener, pid_alive
 
 from swarm import bus, messages
 
@@ -21,29 +21,8 @@ from swarm import bus, messages
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGSTOP])
 def test_lost_robot_points_are_reauctioned(router, sig):
     keys = bus.Keys()
-    seen: dict[str, float] = {}
-    states: list[messages.RobotState] = []
     with bus.open_session(bus.BusOptions(connect=(router,))) as session:
-        inbox = bus.Inbox(session)
-        inbox.subscribe(keys.event)
-        inbox.subscribe(keys.robot("r2", "state"))
-        stop = threading.Event()
-
-        def listen() -> None:
-            while not stop.is_set():
-                item = inbox.get(timeout=0.05)
-                if item is None:
-                    continue
-                rel = keys.relative(item[1])
-                msg = messages.decode(bus.message_type(rel), item[2])
-                if isinstance(msg, messages.Event) and msg.kind == "robot_lost":
-                    seen.setdefault("lost", time.monotonic())
-                    seen["robot"] = msg.robots[0]
-                elif isinstance(msg, messages.RobotState):
-                    states.append(msg)
-
-        thread = threading.Thread(target=listen, daemon=True)
-        thread.start()
+        listen = Listener(session, keys, ["event", "robot/r2/state"])
         proc = subprocess.Popen([sys.executable, "-m", "swarm.cli", "play", "--config", "A",
                                  "--policy", "fixed", "--seed", "2", "--router", router,
                                  "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
@@ -55,9 +34,10 @@ def test_lost_robot_points_are_reauctioned(router, sig):
                 m = re.search(r"started agent r2 pid (\d+)", proc.stderr.readline())
                 pid = int(m.group(1)) if m else None
             threading.Thread(target=proc.stderr.read, daemon=True).start()
-            while time.monotonic() < deadline and not (states and states[-1].seq >= 60):
+            while time.monotonic() < deadline and not (
+                    (states := listen.of(messages.RobotState)) and states[-1].seq >= 60):
                 time.sleep(0.002)
-            assert states and states[-1].visited == [], "r2 must be lost with points to visit"
+            assert states[-1].visited == [], "r2 must be lost with points to visit"
             os.kill(pid, sig)
             killed = time.monotonic()
             out, _ = proc.communicate(timeout=120)
@@ -66,14 +46,15 @@ def test_lost_robot_points_are_reauctioned(router, sig):
                 os.kill(pid, signal.SIGKILL)
             if proc.poll() is None:
                 proc.kill()
-            stop.set()
-            thread.join(2)
+            listen.close()
     summary = json.loads(out.strip().splitlines()[-1])
-    print(f"{sig.name}: lost after {seen['lost'] - killed:.3f} s")
-    assert seen.get("robot") == "r2"
+    lost = [(t, e) for t, e in listen.timed(messages.Event) if e.kind == "robot_lost"]
+    assert lost and lost[0][1].robots == ["r2"], lost
+    after = lost[0][0] - killed
+    print(f"{sig.name}: lost after {after:.3f} s")
     # SIGKILL closes the link at once; a hung process is seen after the 1 s lease
     limit = 1.0 if sig == signal.SIGKILL else 1.5
-    assert seen["lost"] - killed < limit, f"lost after {seen['lost'] - killed:.2f} s"
+    assert after < limit, f"lost after {after:.2f} s"
     assert summary["robots"]["r2"]["lost"] is True
     assert summary["mission_complete"] is True
     visited = [p for r in summary["robots"].values() for p in r["visited"]]

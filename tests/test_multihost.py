@@ -20,12 +20,11 @@ import os
 import shutil
 import subprocess
 import sys
-import threading
 import time
 from pathlib import Path
 
 import pytest
-from conftest import stop_process
+from conftest import Listener, stop_process
 
 from swarm import bus, messages
 
@@ -119,10 +118,6 @@ def test_game_across_hosts_survives_a_cut_link(hosts, tmp_path):
     endpoint = f"tcp/127.0.0.1:{PORT}"
     procs = [hosts.run("r", "router", "--listen", f"tcp/0.0.0.0:{PORT}",
                        log=tmp_path / "router.log")]
-    events: list[tuple[float, messages.Event]] = []
-    truths: dict[str, list[tuple[float, messages.Pose]]] = {}
-    ticks: list[int] = []
-    stop = threading.Event()
     try:
         time.sleep(1.5)
         procs.append(hosts.run("r", "world", "--config", "A", "--mode", "realtime", "--speed",
@@ -136,34 +131,14 @@ def test_game_across_hosts_survives_a_cut_link(hosts, tmp_path):
         keys = bus.Keys()
         with bus.open_session(bus.BusOptions(
                 connect=(f"tcp/{hosts.addr('t', 1)}:{PORT}",))) as session:
-            inbox = bus.Inbox(session)
-            for key in (keys.event, keys.robot("*", "truth"), keys.clock):
-                inbox.subscribe(key)
-
-            def listen() -> None:
-                while not stop.is_set():
-                    item = inbox.get(timeout=0.05)
-                    if item is None:
-                        continue
-                    rel = keys.relative(item[1])
-                    msg = messages.decode(bus.message_type(rel), item[2])
-                    now = time.monotonic()
-                    if isinstance(msg, messages.Event):
-                        events.append((now, msg))
-                    elif isinstance(msg, messages.Pose):
-                        truths.setdefault(msg.robot, []).append((now, msg))
-                    elif isinstance(msg, messages.Tick):
-                        ticks.append(msg.seq)
-
-            thread = threading.Thread(target=listen, daemon=True)
-            thread.start()
+            listen = Listener(session, keys, ["event", "robot/*/truth", "clock"])
             deadline = time.monotonic() + 60
-            while time.monotonic() < deadline and not (ticks and ticks[-1] >= 60):
+            while time.monotonic() < deadline and not (
+                    (ticks := listen.of(messages.Tick)) and ticks[-1].seq >= 60):
                 time.sleep(0.02)
-            assert ticks and ticks[-1] >= 60, "the game across hosts did not start"
+            assert ticks and ticks[-1].seq >= 60, "the game across hosts did not start"
             hosts.set_link("b", up=False)
             cut = time.monotonic()
-            print("CUT at", cut)
             time.sleep(3.0)
             hosts.set_link("b", up=True)
             restored = time.monotonic()
@@ -171,15 +146,17 @@ def test_game_across_hosts_survives_a_cut_link(hosts, tmp_path):
                 procs[1].wait(90)
             except subprocess.TimeoutExpired:
                 logs = {p.name: p.read_text()[-600:] for p in tmp_path.glob("*.log")}
-                pytest.fail(f"the game did not end; events {[e for _, e in events][-6:]}, "
-                            f"last tick {ticks[-1:]}, logs {logs}")
+                pytest.fail(f"the game did not end; events {listen.of(messages.Event)[-6:]}, "
+                            f"logs {logs}")
             time.sleep(0.5)
-            stop.set()
-            thread.join(2)
+            listen.close()
     finally:
-        stop.set()
         for p in reversed(procs):
             stop_process(p)
+    events = listen.timed(messages.Event)
+    truths: dict[str, list[tuple[float, messages.Pose]]] = {}
+    for t, p in listen.timed(messages.Pose):
+        truths.setdefault(p.robot, []).append((t, p))
     lost = {e.robots[0]: t for t, e in events if e.kind == "robot_lost"}
     found = {e.robots[0]: t for t, e in events if e.kind == "robot_found"}
     assert set(lost) == {"r2", "r3"}, [e for _, e in events]

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 import pytest
-from conftest import game
+from conftest import Listener, game
 
 from swarm import bus, messages, policies
 from swarm.arena import load_game
@@ -127,43 +127,13 @@ def test_no_deadlock_with_five_robots_on_d(tree_file):
         assert s["sim_time_s"] <= 3 * base["sim_time_s"], (name, s["sim_time_s"])
 
 
-class Listener:
-    """Collects decoded messages of a session from the test process."""
-
-    def __init__(self, session, keys: bus.Keys, suffixes: list[str]) -> None:
-        self.items: list[tuple[str, object]] = []
-        self.lock = threading.Lock()
-        self.inbox = bus.Inbox(session)
-        for s in suffixes:
-            self.inbox.subscribe(keys(s))
-        self.keys = keys
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.stop = threading.Event()
-        self.thread.start()
-
-    def _run(self) -> None:
-        while not self.stop.is_set():
-            item = self.inbox.get(timeout=0.05)
-            if item is None:
-                continue
-            rel = self.keys.relative(item[1])
-            msg = messages.decode(bus.message_type(rel), item[2])
-            with self.lock:
-                self.items.append((rel, msg))
-
-    def of(self, cls):
-        with self.lock:
-            return [m for _, m in self.items if isinstance(m, cls)]
-
-
 def test_fixed_meeting_on_the_bus_lower_cost_moves_first(router):
     keys = bus.Keys()
     with bus.open_session(bus.BusOptions(connect=(router,))) as session:
         listen = Listener(session, keys, ["robot/*/row", "robot/*/truth"])
         time.sleep(0.3)
         s = game(config="intersect", policy="fixed", seed=3, router=router)
-        listen.stop.set()
-        listen.thread.join(2)
+        listen.close()
     assert s["collisions"] == 0
     claims = [m for m in listen.of(messages.RightOfWay) if m.kind == "claim"]
     first = {(m.robot, m.other): m for m in reversed(claims)}
@@ -214,8 +184,7 @@ def test_set_policy_command_swaps_next_tick(router):
         s = game(config="A", policy="none", seed=1, router=router, mode="realtime",
                  max_sim_time_s=5.0)
         t.join(5)
-        listen.stop.set()
-        listen.thread.join(2)
+        listen.close()
     states = listen.of(messages.RobotState)
     before = [m.policy for m in states if m.seq <= swapped["seq"]]
     assert set(before) == {"none"}
