@@ -89,6 +89,7 @@ class _Robot:
     truth: Pose | None = None
     assigned: list[str] = field(default_factory=list)
     joined_at: int = -1  # tick at which it (re)joined: not waited for before the next one
+    lost_at: int = -1  # tick at which it was lost
 
 
 class World:
@@ -132,7 +133,12 @@ class World:
             return
         parts = rel.split("/")
         if isinstance(msg, RobotState) and parts[1] == msg.robot in self.robots:
-            self.robots[msg.robot].state = msg
+            robot = self.robots[msg.robot]
+            robot.state = msg
+            if robot.lost and msg.seq > robot.lost_at:
+                # it answered a tick sent after it was lost: it is back, whatever the
+                # liveliness tokens said (their put and delete can cross after a cut link)
+                self._rejoin(msg.robot)
         elif isinstance(msg, Pose) and parts[2] == "truth" and parts[1] == msg.robot \
                 and msg.robot in self.robots:
             self.robots[msg.robot].truth = msg
@@ -186,7 +192,7 @@ class World:
         state = self.robots[robot]
         if state.lost:
             return
-        state.lost, state.alive = True, False
+        state.lost, state.alive, state.lost_at = True, False, self.seq
         log.warning("robot %s lost at t=%.1f s (%s)", robot, self.t_s, why)
         self.publish(self.keys.event, Event(kind="robot_lost", t_s=self.t_s, robots=[robot],
                                             detail={"reason": why}))
