@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import logging
 import math
-import signal
 import threading
 from collections import Counter
 from dataclasses import dataclass, field
@@ -379,14 +378,10 @@ class Agent:
 
 def main(options: AgentOptions, bus_options: bus.BusOptions,
          stop: threading.Event | None = None) -> int:
-    game = load_game(options.config)
-    if options.robots is not None:
-        game = game.with_robots(options.robots)
+    game = load_game(options.config, options.robots)
     keys = bus.Keys(bus_options.session)
     agent = Agent(options, game, keys)
-    stop = stop or threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = bus.stop_on_signals(stop)
     with bus.open_session(bus_options) as session:
         inbox = bus.Inbox(session)
         pubs = bus.Publishers(session, [

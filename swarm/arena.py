@@ -224,21 +224,23 @@ def load_arena(name: str = "default") -> Arena:
                  _number(data, "wall_thickness_m", where), walls, rooms)  # type: ignore[arg-type]
 
 
-def load_game(name: str) -> GameConfig:
-    """A configuration by name (``A``, ``C``, ``D``, ``intersect``, ``close``) or file."""
+def load_game(name: str, robots: int | None = None) -> GameConfig:
+    """A configuration by name (``A``, ``C``, ``D``, ``intersect``, ``close``) or file,
+    with ``robots`` robots when given (see :meth:`GameConfig.with_robots`)."""
     path = _data_file("game", name)
     data = _read_toml(path, "game config")
     where = f"game config {path}"
     arena = load_arena(str(data.get("arena", "default")))
     try:
-        robots = tuple(RobotStart(str(r["id"]), _number(r, "x_m", where), _number(r, "y_m", where),
+        starts = tuple(RobotStart(str(r["id"]), _number(r, "x_m", where), _number(r, "y_m", where),
                                   float(r.get("yaw_rad", 0.0))) for r in data["robots"])
         points = tuple(InterestPoint(str(p["id"]), _number(p, "x_m", where),
                                      _number(p, "y_m", where), p.get("robot"))
                        for p in data["points"])
     except KeyError as exc:
         raise ConfigError(f"{where}: missing {exc}") from None
-    return GameConfig(str(data.get("name", path.stem)), arena, robots, points, str(path))
+    game = GameConfig(str(data.get("name", path.stem)), arena, starts, points, str(path))
+    return game if robots is None else game.with_robots(robots)
 
 
 def game_names() -> list[str]:

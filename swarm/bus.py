@@ -12,6 +12,8 @@ import argparse
 import json
 import logging
 import queue
+import signal
+import threading
 from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path as FilePath
@@ -92,6 +94,16 @@ def make_config(options: BusOptions, mode: str = "client") -> zenoh.Config:
     if mode == "client":
         conf.insert_json5("connect/timeout_ms", "5000")
     return conf
+
+
+def stop_on_signals(stop: threading.Event | None = None) -> threading.Event:
+    """An event that SIGINT and SIGTERM set (handlers go in only on the main thread,
+    so a process run from a test thread keeps the test's own handlers)."""
+    stop = stop or threading.Event()
+    if threading.current_thread() is threading.main_thread():
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, lambda *_: stop.set())
+    return stop
 
 
 def open_session(options: BusOptions, mode: str = "client") -> zenoh.Session:

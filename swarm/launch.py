@@ -118,9 +118,7 @@ class PlayOptions:
 
 def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
     """Run one game; return its summary (with each robot's pid)."""
-    game = load_game(o.config)
-    if o.robots is not None:
-        game = game.with_robots(o.robots)
+    game = load_game(o.config, o.robots)
     ids = [r.id for r in game.robots]
     team = policies.parse_team(o.policy, ids)
     if o.operator not in (None, "web") and not o.operator.startswith("scripted:"):

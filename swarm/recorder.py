@@ -29,7 +29,6 @@ import argparse
 import itertools
 import logging
 import shutil
-import signal
 import subprocess
 import sys
 import threading
@@ -369,10 +368,7 @@ def closest_pair(poses: dict[str, tuple[float, float]]) -> float:
 
 def main(options: bus.BusOptions, out: str, viewer: str | None, config: str | None,
          stop: threading.Event | None = None) -> int:
-    stop = stop or threading.Event()
-    if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda *_: stop.set())
+    stop = bus.stop_on_signals(stop)
     target = FilePath(out)
     if target.suffix != ".rrd":
         raise ValueError(f"--out {out}: expected a .rrd file name")

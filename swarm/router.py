@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import logging
-import signal
 import threading
 
 from swarm import bus
@@ -18,9 +17,7 @@ log = logging.getLogger(__name__)
 
 
 def main(options: bus.BusOptions, stop: threading.Event | None = None) -> int:
-    stop = stop or threading.Event()
-    for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+    stop = bus.stop_on_signals(stop)
     with bus.open_session(options, mode="router") as session:
         keys = bus.Keys(options.session)
         token = session.liveliness().declare_token(keys.alive("router", "router"))

@@ -17,7 +17,6 @@ import argparse
 import json
 import logging
 import math
-import signal
 import threading
 import time
 from collections.abc import Callable
@@ -357,19 +356,14 @@ class World:
 
 def main(options: WorldOptions, bus_options: bus.BusOptions,
          stop: threading.Event | None = None) -> int:
-    game = load_game(options.config)
-    if options.robots is not None:
-        game = game.with_robots(options.robots)
+    game = load_game(options.config, options.robots)
     keys = bus.Keys(bus_options.session)
     with bus.open_session(bus_options) as session:
         inbox = bus.Inbox(session)
         pubs = bus.Publishers(session, [keys.clock, keys.event, keys.auction("announce"),
                                         keys.auction("award")])
         world = World(options, game, keys, lambda k, m: pubs.put(k, encode(m)), inbox)
-        if stop is not None:
-            world.stop = stop
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda *_: world.stop.set())
+        world.stop = bus.stop_on_signals(stop)
         for key in (keys.robot("*", "state"), keys.robot("*", "truth"), keys.auction("bid/*"),
                     keys("tracker/status"), keys("recorder/status"), keys("operator/*/status")):
             inbox.subscribe(key)

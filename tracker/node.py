@@ -17,7 +17,6 @@ from __future__ import annotations
 import argparse
 import logging
 import math
-import signal
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -151,10 +150,7 @@ def main(options: bus.BusOptions, tracker: TrackerOptions,
         world = world_grid(tracker.world_grid, load_grid(tracker.grid)).scaled(tracker.scale)
         renderer = Renderer(world, _arena(tracker.config), tracker.seed)
     source = open_source(tracker.source, grid, renderer)
-    stop = stop or threading.Event()
-    if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda *_: stop.set())
+    stop = bus.stop_on_signals(stop)
     try:
         with bus.open_session(options) as session:
             keys = bus.Keys(options.session)

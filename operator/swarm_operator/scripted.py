@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import collections
 import logging
-import signal
 import threading
 import time
 from collections.abc import Sequence
@@ -110,10 +109,7 @@ def main(options: bus.BusOptions, persona: str, seed: int = 0, ident: str | None
     """Play ``persona`` on the bus until the game ends or ``stop`` is set."""
     player = ScriptedPlayer(get_persona(persona), seed)
     ident = ident or operator_id(persona)
-    stop = stop or threading.Event()
-    if threading.current_thread() is threading.main_thread():
-        for sig in (signal.SIGINT, signal.SIGTERM):
-            signal.signal(sig, lambda *_: stop.set())
+    stop = bus.stop_on_signals(stop)
     keys = bus.Keys(options.session)
     drops = DropCounter(f"operator {ident}")
     game = _Game(keys, drops, robots)
