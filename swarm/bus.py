@@ -29,6 +29,15 @@ log = logging.getLogger(__name__)
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 LEASE_MS = 1000
 ROUTER_BLOCK_CLOSE_US = 250_000
+# every clickswarm message goes at this one zenoh priority: one priority keeps the
+# order of the lockstep exchange (zenoh orders per priority), and a priority above
+# zenoh's default (DATA) gives the game its own queue on every link, so bulk or
+# foreign traffic at the default priority cannot crowd it out of the router
+GAME_PRIORITY = zenoh.Priority.INTERACTIVE_HIGH
+# batches a link may queue at that priority (zenoh's default is 2, its maximum 16):
+# when a flooded consumer's socket is full, each burst of the game takes a batch,
+# and a message finding no free batch within 1 ms is dropped
+GAME_QUEUE_BATCHES = 16
 
 
 @dataclass(frozen=True)
@@ -75,6 +84,7 @@ def make_config(options: BusOptions, mode: str = "client") -> zenoh.Config:
     conf.insert_json5("scouting/multicast/enabled", "false")
     conf.insert_json5("transport/link/tx/lease", str(LEASE_MS))
     conf.insert_json5("transport/link/tx/keep_alive", "4")
+    conf.insert_json5("transport/link/tx/queue/size/interactive_high", str(GAME_QUEUE_BATCHES))
     connect = list(options.connect)
     if not connect and mode == "client" and not options.zenoh_config:
         connect = [DEFAULT_ENDPOINT]
@@ -251,10 +261,13 @@ class Inbox:
 class Publishers:
     """Publishers declared once per key and reused.
 
-    Congestion control is zenoh's DROP (the link stays reliable; only a queue
-    still full after 1 ms drops). BLOCK would be lossless for a slow consumer,
-    but one dead link then stalls the router for every other process until the
-    link comes back (eclipse-zenoh/zenoh#1876): a cut cable froze a whole team.
+    Every message goes at ``GAME_PRIORITY``, so the game has its own queue on
+    every link: a flood at zenoh's default priority (a stray tool, a sprayer of
+    garbage) fills and drops only its own queue. Congestion control is zenoh's
+    DROP (the link stays reliable; only a queue still full after 1 ms drops).
+    BLOCK would be lossless for a slow consumer, but one dead link then stalls
+    the router for every other process until the link comes back
+    (eclipse-zenoh/zenoh#1876): a cut cable froze a whole team.
     Lossless delivery to healthy consumers comes from flow control instead: in
     lockstep nobody is more than one tick ahead, and the world stays within
     0.9 s of sim time of what the recorder has on disk.
@@ -271,7 +284,7 @@ class Publishers:
 
     def _declare(self, key: str) -> zenoh.Publisher:
         pub = self._pubs[key] = self.session.declare_publisher(
-            key, congestion_control=zenoh.CongestionControl.DROP)
+            key, congestion_control=zenoh.CongestionControl.DROP, priority=GAME_PRIORITY)
         return pub
 
     def put(self, key: str, payload: bytes) -> None:

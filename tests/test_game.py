@@ -51,6 +51,9 @@ def test_referee_counts_the_collision_on_intersect():
     assert s["min_pair_distance_m"] < 0.12
 
 
+SPRAYERS = 3
+
+
 def _spray(endpoint: str, stop: threading.Event, counts: dict) -> None:
     """Once the game ticks, spray malformed payloads on every key until it ends."""
     keys = bus.Keys()
@@ -80,20 +83,34 @@ def _spray(endpoint: str, stop: threading.Event, counts: dict) -> None:
 def test_malformed_payloads_are_dropped_and_counted(router):
     options = dict(config="A", policy="fixed", seed=2, operator="scripted:ranger")
     clean = game(router=router, session="clean", **options)
-    stop, counts = threading.Event(), {}
-    sprayer = threading.Thread(target=_spray, args=(router, stop, counts))
-    sprayer.start()
+    # three sprayers, each on its own session at zenoh's default priority: with the
+    # game at that priority and zenoh's default queues, half of such games changed
+    stop, counts = threading.Event(), [{} for _ in range(SPRAYERS)]
+    sprayers = [threading.Thread(target=_spray, args=(router, stop, c)) for c in counts]
+    for t in sprayers:
+        t.start()
     try:
         dirty = game(router=router, **options)
     finally:
         stop.set()
-        sprayer.join(10)
-    assert counts["sent"] >= 10000, counts
-    assert _same_but_drops(dirty, clean), "malformed payloads changed the game"
+        for t in sprayers:
+            t.join(10)
+    assert all(c.get("sent", 0) >= 10000 for c in counts), counts
+    assert _same_but_drops(dirty, clean), _diff(dirty, clean)
     assert dirty["dropped"]["world"] > 0
     for robot, r in dirty["robots"].items():
         assert r["dropped"] > 0, f"agent {robot} counted no dropped message"
     assert dirty["operators"]["scripted-ranger"]["dropped"] > 0
+
+
+def _diff(dirty, clean, path="") -> str:
+    """The first places where two summaries differ, for the failure message."""
+    if isinstance(dirty, dict) and isinstance(clean, dict):
+        skip = ("dropped", "wall_time_s", "realtime_factor", "pid")
+        out = [_diff(dirty.get(k), clean.get(k), f"{path}/{k}")
+               for k in sorted(set(dirty) | set(clean)) if k not in skip]
+        return "; ".join(o for o in out if o)
+    return "" if dirty == clean else f"{path}: {dirty!r} != {clean!r}"
 
 
 def _same_but_drops(dirty, clean):
