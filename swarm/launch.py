@@ -155,7 +155,7 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
                     "--seed", str(o.seed), "--scale", str(o.tracker_scale), *connect])
             if o.operator == "web":
                 children.start("operator", "web", [
-                    *flags, "operator", "--port", str(o.port), "--config", o.config,
+                    *flags, "operator", "--port", str(o.port), *game_args,
                     *(["--mined", o.mined] if o.mined else []), *connect])
                 print(f"clickswarm: console at http://127.0.0.1:{o.port}/", file=sys.stderr,
                       flush=True)
@@ -164,7 +164,7 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
                 wait_for.append(f"operator:scripted-{persona}")
                 children.start("operator", f"scripted-{persona}", [
                     *flags, "operator", "--scripted", persona, "--seed", str(o.seed),
-                    "--config", o.config, *connect])
+                    *game_args, *connect])
             world = children.start("world", "world", [
                 *flags, "world", *game_args, "--mode", o.mode, "--seed", str(o.seed),
                 "--dt", str(o.dt_s), "--max-sim-time", str(o.max_sim_time_s),

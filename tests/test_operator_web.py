@@ -159,3 +159,24 @@ async def _play_page(session, keys: bus.Keys, port: int):
                         sent.append(reply)
                         break
     return hello, first, updates, sent
+
+
+def test_console_knows_every_robot_of_a_larger_team(router: str) -> None:
+    """``play --robots 5 --operator web`` passes ``--robots`` on: r4 and r5 are clickable."""
+    port = free_port()
+    proc = console(router, port, "--robots", "5")
+    try:
+        assert proc.stdout is not None
+        assert proc.stdout.readline().strip() == f"http://127.0.0.1:{port}/"
+        wait_port(port)
+
+        async def hello() -> dict:
+            url = f"http://127.0.0.1:{port}"
+            async with aiohttp.ClientSession() as http:
+                async with http.ws_connect(url + "/ws", headers={"Origin": url}) as ws:
+                    return await ws.receive_json(timeout=5)
+
+        assert asyncio.run(hello())["robots"] == ["r1", "r2", "r3", "r4", "r5"]
+    finally:
+        stop_process(proc)
+    assert proc.returncode == 0

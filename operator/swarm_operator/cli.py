@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 
 from swarm import bus
+from swarm.arena import load_game
 from swarm_operator.personas import PERSONAS
 
 
@@ -19,6 +20,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", type=int, default=8080, help="console port (default 8080)")
     p.add_argument("--config", default="A",
                    help="game configuration (A, C, D, intersect, close or a .toml file)")
+    p.add_argument("--robots", type=int,
+                   help="number of robots (default: the configuration's), as for the world")
     p.add_argument("--mined", metavar="FILE",
                    help="policy file the 'm' key switches robots to (mined:FILE)")
     p.add_argument("--scripted", metavar="PERSONA",
@@ -38,10 +41,12 @@ def run(args: argparse.Namespace) -> int:
     if args.scripted:
         from swarm_operator import scripted
 
-        return scripted.main(options, args.scripted, seed=args.seed, ident=args.ident)
+        game = load_game(args.config, args.robots)
+        return scripted.main(options, args.scripted, seed=args.seed, ident=args.ident,
+                             robots=[r.id for r in game.robots])
     if not 0 < args.port < 65536:
         raise ValueError(f"--port {args.port}: expected 1-65535")
     from swarm_operator import web
 
     return web.main(options, host=args.host, port=args.port, config=args.config,
-                    mined=args.mined)
+                    robots=args.robots, mined=args.mined)

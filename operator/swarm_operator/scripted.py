@@ -34,11 +34,11 @@ def operator_id(persona: str) -> str:
 class _Game:
     """What the operator has seen of the game, updated from the inbox."""
 
-    def __init__(self, keys: bus.Keys, drops: DropCounter, robots: Sequence[str]) -> None:
+    def __init__(self, keys: bus.Keys, drops: DropCounter) -> None:
         self.keys, self.drops = keys, drops
         self.poses: dict[str, Pose] = {}
         self.states: dict[str, RobotState] = {}
-        self.expected: set[str] = set(robots)
+        self.expected: set[str] = set()  # from the agents' liveliness tokens
         self.over = False
         self.deciding: Tick | None = None  # lockstep: the tick whose k-1 states we wait for
         self.later: list[Pose | RobotState] = []
@@ -106,13 +106,14 @@ class _Game:
 
 def main(options: bus.BusOptions, persona: str, seed: int = 0, ident: str | None = None,
          robots: Sequence[str] = (), stop: threading.Event | None = None) -> int:
-    """Play ``persona`` on the bus until the game ends or ``stop`` is set."""
+    """Play ``persona`` on the bus until the game ends or ``stop`` is set; ``robots``
+    are those whose command publishers are declared up front (others at first use)."""
     player = ScriptedPlayer(get_persona(persona), seed)
     ident = ident or operator_id(persona)
     stop = bus.stop_on_signals(stop)
     keys = bus.Keys(options.session)
     drops = DropCounter(f"operator {ident}")
-    game = _Game(keys, drops, robots)
+    game = _Game(keys, drops)
     with bus.open_session(options) as session:
         inbox = bus.Inbox(session)
         for key in (keys.clock, keys.event, keys.robot("*", "pose"), keys.robot("*", "state")):

@@ -257,10 +257,10 @@ def _act(console: Console, pubs: bus.Publishers, text: str) -> dict[str, Any]:
 
 
 def main(options: bus.BusOptions, host: str = "127.0.0.1", port: int = 8080,
-         config: str = "A", mined: str | None = None,
+         config: str = "A", robots: int | None = None, mined: str | None = None,
          stop: threading.Event | None = None) -> int:
     """Serve the console on http://HOST:PORT/ until SIGINT/SIGTERM or ``stop``."""
-    game = load_game(config)
+    game = load_game(config, robots)
     keys = bus.Keys(options.session)
     console = Console(game, keys, mined)
     with bus.open_session(options) as session:
@@ -269,7 +269,10 @@ def main(options: bus.BusOptions, host: str = "127.0.0.1", port: int = 8080,
                     keys.robot("*", "path")):
             inbox.subscribe(key)
         token = session.liveliness().declare_token(keys.alive("operator", "web"))
-        app = make_app(console, bus.Publishers(session), inbox, host, port)
+        # declared up front: a declaration mid-game can stall the router (see bus.Publishers)
+        pubs = bus.Publishers(session, [keys.fleet_cmd,
+                                        *(keys.robot(r.id, "cmd") for r in game.robots)])
+        app = make_app(console, pubs, inbox, host, port)
         asyncio.run(_serve(app, host, port, stop))
         token.undeclare()
     return 0
