@@ -5,11 +5,16 @@ For every tick and unordered robot pair there are two vectors, one per robot:
 bearing to the other robot in the arena frame, own velocity, own vector to its
 next waypoint, and whether the operator clicked this robot at this tick).
 
-Balancing, as the paper: a click on robot r at tick k gives one action vector
-per other robot (r's vector against each of them); for every click two no-click
-vectors are drawn "at regular intervals in the log file", so the set is
-balanced for three robots and spread through the game; no vector comes from a
-collision state (the pair closer than two radii, or a collision event).
+A click on robot r at tick k gives ONE action vector: r's vector against its
+nearest other robot, the one the click is about. (Labelling r's vectors against
+every other robot, a literal reading of the paper, marks far robots as reasons
+to click: with three robots half the action vectors had a robot across the
+arena, range fell out of the ranger persona's tree, and it split on the robot's
+own velocity instead, so a paused robot, v = 0, always "clicked".)
+
+Balancing, as the paper: for every click two no-click vectors are drawn "at
+regular intervals in the log file", spread through the game; no vector comes
+from a collision state (the pair closer than two radii, or a collision event).
 """
 
 from __future__ import annotations
@@ -101,9 +106,10 @@ def _game_rows(game: Game, k: int, operator: str | None) -> tuple[list[tuple], i
     picked: list[tuple[int, int, int]] = []       # (tick, pair, label)
     clicks = 0
     for i, r in mine:
-        got = [(i, p, 1) for p in by_robot.get(r, []) if valid[i, p]]
-        clicks += bool(got)
-        picked += got
+        near = [p for p in by_robot.get(r, []) if valid[i, p]]
+        if near:
+            clicks += 1
+            picked.append((i, min(near, key=lambda p: X[i, p, 0]), 1))
     r_of_pair = np.array([r for r, _ in pairs], dtype=np.int64)
     free = valid & ~clicked_any[:, r_of_pair] if pairs else valid
     cand = np.flatnonzero(free.ravel())            # (tick, pair) in time order

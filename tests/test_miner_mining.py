@@ -52,11 +52,11 @@ def test_click_goes_to_the_viewed_tick_else_the_latest_before():
     assert len(game.clicks) == 1 and game.fleet_commands == 1
 
 
-def test_action_vectors_are_the_clicked_robot_against_each_other_robot():
+def test_the_action_vector_is_the_clicked_robot_against_its_nearest_robot():
     ds = training_set([game_from_messages(tiny_stream(view_t_s=0.1))])
     act = ds.y == 1
-    assert act.sum() == 2 and (~act).sum() == 2          # one per other robot; two no-click
-    assert sorted(o for o, a in zip(ds.other, act, strict=True) if a) == ["r2", "r3"]
+    assert act.sum() == 1 and (~act).sum() == 2          # r2 (50 cm), not r3 (99 cm); two no-click
+    assert [o for o, a in zip(ds.other, act, strict=True) if a] == ["r2"]
     row = ds.X[np.flatnonzero(act)[0]]
     want = state_vector(0.01, 0.0, 0.1, 0.0, (0.5, 0.2), 0.31, 0.4)
     assert row.tolist() == pytest.approx(want)
@@ -77,7 +77,7 @@ def test_balance_is_two_no_click_vectors_per_click_spread_through_the_game():
     game = game_from_messages(game_stream("ranger", ticks=2000, seed=5))
     ds = training_set([game])
     assert (ds.y == 0).sum() == 2 * ds.clicks
-    assert (ds.y == 1).sum() <= 2 * ds.clicks
+    assert (ds.y == 1).sum() == ds.clicks
     quiet = np.sort(ds.seq[ds.y == 0])
     gaps = np.diff(quiet)
     assert quiet[0] < 2000 / len(quiet) * 2 and quiet[-1] > 2000 * 0.9
