@@ -111,6 +111,7 @@ class Agent:
         self.paused = False
         self.metrics = Metrics()
         self.drops = DropCounter(f"agent {self.id}")
+        self.late_inputs = 0
         self.avoid: tuple[tuple[float, float], ...] = ()
         self.parked: frozenset[tuple[float, float]] = frozenset()
         self.t_s = 0.0
@@ -200,6 +201,8 @@ class Agent:
     def on_tick(self, tick: Tick) -> None:
         dt = tick.dt_s if tick.seq > 0 else 0.0
         self.t_s = tick.t_s
+        if tick.mode == "lockstep" and tick.seq > 0 and self.options.pose_source == "sim":
+            self._check_inputs(tick.seq - 1)
         self._apply_commands()
         self._update_goal()
         decision = self._decide(dt)
@@ -226,6 +229,17 @@ class Agent:
             self.metrics.pause_time_s += dt
         self.paused = paused_now
         self._publish(tick, cause)
+
+    def _check_inputs(self, want: int) -> None:
+        """Lockstep: every live robot's pose of tick ``want`` came before this tick (the
+        world waited for its state, which it sent after the pose); count the ones that
+        did not, since the game then differs from the one the seed gives."""
+        late = sorted(r for r, o in self.others.items()
+                      if not o.lost and (o.pose is None or o.pose.seq < want))
+        if late and not self.late_inputs:
+            log.warning("agent %s: no pose of tick %d from %s; this lockstep game is no "
+                        "longer exact", self.id, want, ", ".join(late))
+        self.late_inputs += len(late)
 
     def _apply_commands(self) -> None:
         for cmd in self.commands:
@@ -373,7 +387,8 @@ class Agent:
             remaining_m=round(self._remaining(), 4), wp_x_m=wp[0], wp_y_m=wp[1],
             pauses=self.metrics.pauses, pause_time_s=round(self.metrics.pause_time_s, 6),
             path_length_m=round(self.drive.travelled_m, 6), visited=list(self.visited),
-            dropped=self.drops.total, pauses_by=dict(self.metrics.by))))
+            dropped=self.drops.total, pauses_by=dict(self.metrics.by),
+            late_inputs=self.late_inputs)))
 
 
 def main(options: AgentOptions, bus_options: bus.BusOptions,

@@ -77,6 +77,9 @@ class RobotState(_Message, frozen=True):
     visited: list[Name] = []
     dropped: int = 0
     pauses_by: dict[Name, int] = {}
+    # lockstep: (tick, robot) pairs where a live robot's pose of the tick before was
+    # not in when the tick came (lost on the bus): the game then is no longer exact
+    late_inputs: int = 0
 
 
 class Path(_Message, frozen=True):

@@ -329,6 +329,7 @@ class World:
                 "path_length_m": round(s.path_length_m, 3) if s else 0.0,
                 "lost": self.robots[r].lost,
                 "dropped": s.dropped if s else 0,
+                "late_inputs": s.late_inputs if s else 0,
             }
         summary: dict[str, Any] = {
             "config": self.game.name, "seed": self.options.seed, "mode": self.options.mode,

@@ -98,6 +98,7 @@ def test_malformed_payloads_are_dropped_and_counted(router):
     assert all(c.get("sent", 0) >= 10000 for c in counts), counts
     assert _same_but_drops(dirty, clean), _diff(dirty, clean)
     assert dirty["dropped"]["world"] > 0
+    assert all(r["late_inputs"] == 0 for r in dirty["robots"].values()), dirty["robots"]
     for robot, r in dirty["robots"].items():
         assert r["dropped"] > 0, f"agent {robot} counted no dropped message"
     assert dirty["operators"]["scripted-ranger"]["dropped"] > 0
