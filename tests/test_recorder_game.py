@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import json
+import shutil
 import subprocess
+import sys
+import time
 from pathlib import Path
 
-from conftest import clickswarm, stop_process
+from conftest import clickswarm, free_port, stop_process, wait_port
 from test_recorder import wait_alive
 
 from swarm import bus, rrd
@@ -52,3 +55,36 @@ def test_record_a_lockstep_game(router: str, tmp_path: Path) -> None:
     collisions = [msg for _, msg in got if isinstance(msg, m.Event) and msg.kind == "collision"]
     assert len(collisions) == (summary["collisions"] if isinstance(summary["collisions"], int)
                                else len(summary["collisions"]))
+
+
+def test_play_streams_the_session_to_a_live_viewer(tmp_path: Path) -> None:
+    """``play --record F --viewer URL``: a rerun server (headless, saving what it gets
+    instead of showing it) receives every message that the file has."""
+    rerun_cli = shutil.which("rerun")
+    cmd = [rerun_cli] if rerun_cli else [sys.executable, "-m", "rerun"]
+    port = free_port()
+    live, out = tmp_path / "live.rrd", tmp_path / "file.rrd"
+    viewer = subprocess.Popen([*cmd, "--bind", "127.0.0.1", "--port", str(port),
+                               "--save", str(live)],
+                              stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        wait_port(port)
+        played = subprocess.run(
+            [sys.executable, "-m", "swarm.cli", "play", "--config", "intersect", "--policy",
+             "fixed", "--record", str(out), "--viewer", f"rerun+http://127.0.0.1:{port}/proxy",
+             "--json"], capture_output=True, text=True, timeout=120)
+        assert played.returncode == 0, played.stderr[-2000:]
+        assert json.loads(played.stdout.splitlines()[-1])["mission_complete"] is True
+        want = sorted(p[1:] for p in rrd.read_payloads(out))
+        got: list = []
+        deadline = time.monotonic() + 20
+        while time.monotonic() < deadline and len(got) < len(want):
+            time.sleep(0.5)
+            try:
+                got = sorted(p[1:] for p in rrd.read_payloads(live))
+            except ValueError:  # no file, or not a whole chunk in it yet
+                got = []
+    finally:
+        stop_process(viewer)
+    assert len(want) > 500
+    assert got == want, f"the live viewer got {len(got)} of {len(want)} messages"
