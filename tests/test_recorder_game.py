@@ -9,6 +9,7 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 from conftest import clickswarm, free_port, stop_process, wait_port
 from test_recorder import wait_alive
 
@@ -57,6 +58,7 @@ def test_record_a_lockstep_game(router: str, tmp_path: Path) -> None:
                                else len(summary["collisions"]))
 
 
+@pytest.mark.filterwarnings("ignore:RRD file has no footer")  # the server was stopped
 def test_play_streams_the_session_to_a_live_viewer(tmp_path: Path) -> None:
     """``play --record F --viewer URL``: a rerun server (headless, saving what it gets
     instead of showing it) receives every message that the file has."""
@@ -88,3 +90,31 @@ def test_play_streams_the_session_to_a_live_viewer(tmp_path: Path) -> None:
         stop_process(viewer)
     assert len(want) > 500
     assert got == want, f"the live viewer got {len(got)} of {len(want)} messages"
+    for path in (out, live):  # the file and the viewer both get the default blueprint
+        assert views(path) == sorted([("2D", "arena", "/"),
+                                      ("TimeSeries", "closest pair distance", "/metrics"),
+                                      ("TextLog", "events and commands", "/log")])
+        for shown in ("/arena/**", "/robots/**", "/metrics/**", "/log/**"):
+            assert entity_rows(path, shown) > 0, f"{path}: nothing at {shown} to show"
+
+
+def views(path: Path) -> list[tuple[str, str, str]]:
+    """The views of the default blueprint in a .rrd: (kind, name, origin)."""
+    import rerun as rr
+
+    reader = rr.chunk.RrdReader(path)
+    (blueprint,) = reader.blueprints()
+    found = []
+    for chunk in reader.stream(store=blueprint):
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:class_identifier" in batch.schema.names:
+            found.append(tuple(batch.column(f"ViewBlueprint:{c}").to_pylist()[0][0]
+                               for c in ("class_identifier", "display_name", "space_origin")))
+    return sorted(found)
+
+
+def entity_rows(path: Path, content: str) -> int:
+    import rerun as rr
+
+    stream = rr.chunk.RrdReader(path).stream().filter(content=content)
+    return sum(chunk.to_record_batch().num_rows for chunk in stream)
