@@ -51,6 +51,21 @@ def game(**kwargs):
     return play(PlayOptions(**kwargs))
 
 
+def drive_straight(pos: dict, goals: dict, paused: dict, dt_s: float) -> None:
+    """Move each robot of ``pos`` one tick straight toward its goal at top speed,
+    unless paused (the toy kinematics of the operator tests)."""
+    import math
+
+    from swarm.arena import TOP_SPEED_MPS
+
+    for rid, (x, y) in pos.items():
+        gx, gy = goals[rid]
+        d = math.hypot(gx - x, gy - y)
+        step = 0.0 if paused[rid] else min(TOP_SPEED_MPS * dt_s, d)
+        if d > 0:
+            pos[rid] = (x + step * (gx - x) / d, y + step * (gy - y) / d)
+
+
 def pid_alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)

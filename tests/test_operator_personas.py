@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from conftest import drive_straight
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "operator"))
 
@@ -48,12 +49,7 @@ def crossing(player: ScriptedPlayer, ticks: int) -> tuple[list, float]:
         for c in cmds:
             sent.append(c)
             paused[c.robot] = c.op == "pause"
-        for rid, (x, y) in pos.items():
-            gx, gy = goals[rid]
-            d = math.hypot(gx - x, gy - y)
-            step = 0.0 if paused[rid] else min(TOP_SPEED_MPS * DT_S, d)
-            if d > 0:
-                pos[rid] = (x + step * (gx - x) / d, y + step * (gy - y) / d)
+        drive_straight(pos, goals, paused, DT_S)
         closest = min(closest, math.dist(pos["r1"], pos["r2"]))
     return sent, closest
 

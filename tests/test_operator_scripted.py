@@ -11,6 +11,8 @@ import threading
 import time
 from pathlib import Path
 
+from conftest import drive_straight
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "operator"))
 
 from swarm_operator import scripted  # noqa: E402
@@ -85,12 +87,7 @@ def test_scripted_operator_follows_the_lockstep_contract(router: str) -> None:
                     paused[cmd.robot] = cmd.op == "pause"  # applied at the next tick
                 assert status is not None and status.seq == tick.seq
                 assert status.operator == "scripted-ranger"
-                for rid, (x, y) in pos.items():
-                    gx, gy = GOALS[rid]
-                    d = math.hypot(gx - x, gy - y)
-                    step = 0.0 if paused[rid] else min(TOP_SPEED_MPS * DT_S, d)
-                    if d > 0:
-                        pos[rid] = (x + step * (gx - x) / d, y + step * (gy - y) / d)
+                drive_straight(pos, GOALS, paused, DT_S)
                 closest = min(closest, math.dist(pos["r1"], pos["r2"]))
             session.put(keys.event, encode(Event(kind="game_end", t_s=14.0)))
             worker.join(timeout=5.0)
