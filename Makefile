@@ -1,12 +1,21 @@
-# The README's quick start: `make demo` and `make test`. Both install what they
-# need first (Python packages from PyPI into the current interpreter).
+# The README's quick start: `make demo` and `make test`. Both first make (or reuse)
+# the project's own virtual environment, .venv, and install the package and what the
+# tests need into it from PyPI; the system interpreter is never touched (PEP 668).
 PYTHON ?= python3
-STAMP := .make-installed
+VENV := .venv
+VPY := $(VENV)/bin/python
+STAMP := $(VENV)/.installed
 
 .PHONY: demo test install system-deps lint bench
 
-$(STAMP): pyproject.toml
-	$(PYTHON) -m pip install -q -e '.[test]'
+$(VPY):
+	@$(PYTHON) -m venv $(VENV) || { rm -rf $(VENV); \
+	  echo "clickswarm: '$(PYTHON) -m venv' failed; install venv first (Debian/Ubuntu: apt-get install python3-venv)" >&2; \
+	  exit 1; }
+
+$(STAMP): pyproject.toml | $(VPY)
+	$(VPY) -m pip install -q --upgrade pip
+	$(VPY) -m pip install -q -e '.[test]'
 	@touch $(STAMP)
 
 install: $(STAMP)
@@ -17,18 +26,19 @@ system-deps:
 	DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium weka iproute2 gcc
 
 demo: $(STAMP)
-	$(PYTHON) -m swarm.cli demo --out report
+	$(VPY) -m swarm.cli demo --out report
 
 test: $(STAMP)
-	$(PYTHON) -m pytest -q
+	$(VPY) -m pytest -q
 
 lint: $(STAMP)
-	ruff check .
-	mypy swarm tracker miner deploy operator/swarm_operator
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/mypy swarm tracker miner deploy operator/swarm_operator
 
 bench: $(STAMP)
-	$(PYTHON) bench/sim_speed.py
-	$(PYTHON) bench/tracker_speed.py
-	$(PYTHON) bench/policy_speed.py
-	$(PYTHON) bench/miner_speed.py
-	$(PYTHON) bench/recorder_load.py
+	$(VPY) -m pip install -q -e ".[test,bench]"
+	$(VPY) bench/sim_speed.py
+	$(VPY) bench/tracker_speed.py
+	$(VPY) bench/policy_speed.py
+	$(VPY) bench/miner_speed.py
+	$(VPY) bench/recorder_load.py
