@@ -5,8 +5,11 @@ its collision-avoidance policy decide go or pause, turns that into a drive
 command for its next waypoint, steps its drive, and publishes truth, pose,
 path (on every replan), right-of-way messages and its state, in that order;
 the state closes its part of the lockstep barrier. Between games it takes part
-in the auction of interest points. It steers by a pose estimate (sim truth or
-the tracker's poses) and never asks which drive it has.
+in the auction of interest points. It steers by a pose estimate (``--pose-source``:
+the drive's own report, sim truth or a ROS 2 robot's odometry, or the tracker's
+poses) and never asks which drive it has (``--drive sim`` or ``ros2:NAMESPACE``,
+:mod:`swarm.drive`). A ROS 2 robot runs on wall time, so it plays realtime games; the
+agent stops it (zero Twist) on pause, at game end and when it exits.
 """
 
 from __future__ import annotations
@@ -15,16 +18,21 @@ import argparse
 import logging
 import math
 import threading
+import time
 from collections import Counter
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 
 from swarm import bus, policies
 from swarm.arena import GameConfig, load_game
 from swarm.auction import best_bid
-from swarm.drive import PoseEstimate, SimDrive, turn_then_drive, wrap
+from swarm.cli import UserError
+from swarm.drive import Drive, OdomFrame, PoseEstimate, SimDrive, turn_then_drive, wrap
 from swarm.messages import (
     Announce,
     Award,
@@ -51,6 +59,9 @@ STALE_S = 1.0
 FAILSAFE_RANGE_M = 0.5
 START_NOISE_M = 0.02
 START_NOISE_RAD = 0.05
+ODOM_WAIT_S = 8.0
+KEEPALIVE_S = 0.05  # the main loop wakes at least this often for the drive's keepalive
+POSE_SOURCES = ("sim", "odom", "tracker")
 
 
 @dataclass
@@ -68,6 +79,30 @@ class AgentOptions:
     policy: str = "none"
     seed: int = 0
     pose_source: str = "sim"
+    drive: str = "sim"  # sim, or ros2:NAMESPACE
+    ros2_wire: str = "rmw_zenoh"
+    ros2_domain: int | None = None  # None: ROS_DOMAIN_ID, else 0
+    odom_origin: str | None = None  # X,Y,YAW of the odom frame; None: the start place
+
+    def __post_init__(self) -> None:
+        if self.pose_source not in POSE_SOURCES:
+            raise ValueError(f"--pose-source {self.pose_source}: expected one of "
+                             f"{', '.join(POSE_SOURCES)}")
+        if self.drive != "sim" and not self.drive.startswith("ros2:"):
+            raise ValueError(f"--drive {self.drive}: expected sim or ros2:NAMESPACE "
+                             "(e.g. ros2:/tb1)")
+        if self.drive != "sim" and self.pose_source == "sim":
+            raise ValueError("--pose-source sim: a ROS 2 robot has no simulated truth; steer "
+                             "by odom or tracker")
+        if self.odom_origin is not None:
+            OdomFrame.parse(self.odom_origin)
+
+    def ros2_wire_of(self) -> Any:
+        """The ROS 2 wire of a ``ros2:NAMESPACE`` drive."""
+        from swarm import ros2
+
+        domain = ros2.default_domain() if self.ros2_domain is None else self.ros2_domain
+        return ros2.Wire(self.ros2_wire, domain, self.drive.removeprefix("ros2:"))
 
 
 @dataclass
@@ -80,7 +115,8 @@ class Metrics:
 class Agent:
     """The robot's logic, free of the bus: messages in, messages out (``self.out``)."""
 
-    def __init__(self, options: AgentOptions, game: GameConfig, keys: bus.Keys) -> None:
+    def __init__(self, options: AgentOptions, game: GameConfig, keys: bus.Keys,
+                 drive: Drive | None = None) -> None:
         ids = [r.id for r in game.robots]
         if options.robot not in ids:
             raise ValueError(f"--id {options.robot}: not a robot of game {game.name} "
@@ -89,12 +125,11 @@ class Agent:
         self.options = options
         self.game = game
         self.keys = keys
-        start = game.robots[ids.index(self.id)]
-        rng = np.random.default_rng([options.seed, ids.index(self.id)])
-        dx, dy = (float(v) for v in rng.uniform(-START_NOISE_M, START_NOISE_M, 2))
-        yaw = wrap(start.yaw_rad + float(rng.uniform(-START_NOISE_RAD, START_NOISE_RAD)))
-        self.drive = SimDrive(start.x_m + dx, start.y_m + dy, yaw)
-        self.estimate = PoseEstimate(self.drive.x, self.drive.y, self.drive.yaw)
+        self.drive = drive or sim_drive(options, game)
+        here = self.drive.state()
+        if here is None:
+            raise ValueError(f"agent {self.id}: the drive has not reported where it is")
+        self.estimate = PoseEstimate(here.x_m, here.y_m, here.yaw_rad)
         self.tracker_pose: Pose | None = None
         self.policy = policies.make(options.policy)
         self.policy.reset(seed=options.seed)
@@ -148,7 +183,10 @@ class Agent:
     def _on_other(self, robot: str, msg: object) -> None:
         other = self.others.setdefault(robot, _Other())
         if isinstance(msg, Pose):
-            if msg.robot == robot and (self.options.pose_source == "sim") == (msg.source == "sim"):
+            # steering by the tracker, take the tracker's view of everyone; else each
+            # robot's own report (sim truth or odometry)
+            if msg.robot == robot and \
+                    (self.options.pose_source == "tracker") == (msg.source == "tracker"):
                 other.pose = msg
         elif isinstance(msg, RobotState) and msg.robot == robot:
             other.state = msg
@@ -201,6 +239,9 @@ class Agent:
     def on_tick(self, tick: Tick) -> None:
         dt = tick.dt_s if tick.seq > 0 else 0.0
         self.t_s = tick.t_s
+        if tick.mode == "lockstep" and not self.drive.simulated:
+            raise UserError(f"agent {self.id}: a ROS 2 robot runs on wall time; play it in a "
+                            "realtime game (world --mode realtime)")
         if tick.mode == "lockstep" and tick.seq > 0 and self.options.pose_source == "sim":
             self._check_inputs(tick.seq - 1)
         self._apply_commands()
@@ -311,9 +352,11 @@ class Agent:
 
     def _decide(self, dt: float) -> Decision:
         goal = self.points[self.goal] if self.goal else None
+        here = self.drive.state()
         obs = Observation(
             robot=self.id, t_s=self.t_s, dt_s=dt, x_m=self.estimate.x_m, y_m=self.estimate.y_m,
-            yaw_rad=self.estimate.yaw_rad, vx_mps=self.drive.vx, vy_mps=self.drive.vy,
+            yaw_rad=self.estimate.yaw_rad, vx_mps=here.vx_mps if here else 0.0,
+            vy_mps=here.vy_mps if here else 0.0,
             waypoint=self.waypoints[0] if self.waypoints and goal else None,
             goal=(goal.x_m, goal.y_m) if goal else None, remaining_m=self._remaining(),
             others=self._neighbours(), inbox=tuple(self.inbox), grid=self.game.grid,
@@ -336,8 +379,9 @@ class Agent:
         return False
 
     def _update_estimate(self, v: float, w: float, dt: float) -> None:
-        if self.options.pose_source == "sim":
-            self.estimate = PoseEstimate(self.drive.x, self.drive.y, self.drive.yaw)
+        here = self.drive.state()
+        if self.options.pose_source != "tracker" and here is not None:
+            self.estimate = PoseEstimate(here.x_m, here.y_m, here.yaw_rad)
             return
         # the tracker's pose is one tick old (or, unseen, dead reckoning goes on from the
         # estimate): propagate it by this tick's command
@@ -372,12 +416,19 @@ class Agent:
         return {(round(x, 2), round(y, 2)) for x, y in points}
 
     def _publish(self, tick: Tick, cause: str) -> None:
-        x, y, yaw, vx, vy = self.drive.truth()
-        truth = Pose(robot=self.id, seq=tick.seq, t_s=tick.t_s, x_m=x, y_m=y, yaw_rad=yaw,
-                     vx_mps=vx, vy_mps=vy, source="sim")
-        self.out.append((self.keys.robot(self.id, "truth"), truth))
-        if self.options.pose_source == "sim":
-            self.out.append((self.keys.robot(self.id, "pose"), truth))
+        here = self.drive.state()
+        if here is not None:
+            def pose(source: Any) -> Pose:
+                return Pose(robot=self.id, seq=tick.seq, t_s=tick.t_s, x_m=here.x_m,
+                            y_m=here.y_m, yaw_rad=here.yaw_rad, vx_mps=here.vx_mps,
+                            vy_mps=here.vy_mps, source=source)
+
+            if self.drive.simulated:
+                self.out.append((self.keys.robot(self.id, "truth"), pose("sim")))
+            if self.options.pose_source != "tracker":
+                self.out.append((self.keys.robot(self.id, "pose"),
+                                 pose("sim" if self.options.pose_source == "sim" else "odom")))
+        x, y = self.estimate.x_m, self.estimate.y_m
         wp = self.waypoints[0] if self.waypoints else (x, y)
         mode = ("paused" if self.paused else "moving") if self.goal else \
             ("done" if self.tour else "idle")
@@ -387,17 +438,60 @@ class Agent:
             remaining_m=round(self._remaining(), 4), wp_x_m=wp[0], wp_y_m=wp[1],
             pauses=self.metrics.pauses, pause_time_s=round(self.metrics.pause_time_s, 6),
             path_length_m=round(self.drive.travelled_m, 6), visited=list(self.visited),
-            dropped=self.drops.total, pauses_by=dict(self.metrics.by),
+            dropped=self.drops.total + self.drive.dropped, pauses_by=dict(self.metrics.by),
             late_inputs=self.late_inputs)))
+
+
+def sim_drive(options: AgentOptions, game: GameConfig) -> SimDrive:
+    """The simulated body at the robot's start place, with the seed's start noise."""
+    ids = [r.id for r in game.robots]
+    start = game.robots[ids.index(options.robot)]
+    rng = np.random.default_rng([options.seed, ids.index(options.robot)])
+    dx, dy = (float(v) for v in rng.uniform(-START_NOISE_M, START_NOISE_M, 2))
+    yaw = wrap(start.yaw_rad + float(rng.uniform(-START_NOISE_RAD, START_NOISE_RAD)))
+    return SimDrive(start.x_m + dx, start.y_m + dy, yaw)
+
+
+@contextmanager
+def open_drive(options: AgentOptions, game: GameConfig, session: Any) -> Iterator[Drive]:
+    """The agent's body: ``sim``, or the ROS 2 base at ``ros2:NAMESPACE`` (waits for its
+    odometry; the base is stopped when the block ends, however it ends)."""
+    if options.drive == "sim":
+        yield sim_drive(options, game)
+        return
+    from swarm import ros2
+
+    ids = [r.id for r in game.robots]
+    if options.robot not in ids:
+        raise ValueError(f"--id {options.robot}: not a robot of game {game.name}")
+    start = game.robots[ids.index(options.robot)]
+    origin = OdomFrame.parse(options.odom_origin) if options.odom_origin else \
+        OdomFrame(start.x_m, start.y_m, start.yaw_rad)
+    wire = options.ros2_wire_of()
+    drive, node = ros2.connect_base(session, wire, f"clickswarm_agent_{options.robot}", origin)
+    try:
+        if not drive.wait_ready(ODOM_WAIT_S):
+            raise UserError(
+                f"agent {options.robot}: no odometry on {wire.topic('odom')} within "
+                f"{ODOM_WAIT_S:.0f} s (zenoh key {wire.data_key('odom', ros2.ODOMETRY)}); is "
+                f"the robot up, in namespace {wire.namespace}, domain {wire.domain}, wire "
+                f"{wire.kind}?")
+        log.info("agent %s: driving the ROS 2 base %s (%s)", options.robot, wire.namespace,
+                 wire.kind)
+        yield drive
+    finally:
+        drive.stop()
+        time.sleep(0.05)  # the zero Twist leaves before the node's tokens go
+        node.close()
 
 
 def main(options: AgentOptions, bus_options: bus.BusOptions,
          stop: threading.Event | None = None) -> int:
     game = load_game(options.config, options.robots)
     keys = bus.Keys(bus_options.session)
-    agent = Agent(options, game, keys)
     stop = bus.stop_on_signals(stop)
-    with bus.open_session(bus_options) as session:
+    with bus.open_session(bus_options) as session, open_drive(options, game, session) as drive:
+        agent = Agent(options, game, keys, drive)
         inbox = bus.Inbox(session)
         pubs = bus.Publishers(session, [
             keys.robot(agent.id, topic) for topic in ("truth", "pose", "state", "path", "row")]
@@ -407,32 +501,46 @@ def main(options: AgentOptions, bus_options: bus.BusOptions,
                     keys.auction("announce"), keys.auction("award"), keys.event):
             inbox.subscribe(key)
         token = session.liveliness().declare_token(keys.alive("agent", agent.id))
-        log.info("agent %s up (policy %s)", agent.id, options.policy)
+        log.info("agent %s up (policy %s, drive %s)", agent.id, options.policy, options.drive)
         while not stop.is_set() and not agent.finished:
-            item = inbox.get(timeout=0.2)
-            if item is None:
-                continue
-            agent.handle(*item)
-            for key, msg in agent.out:
-                pubs.put(key, encode(msg))
-            agent.out.clear()
+            item = inbox.get(timeout=KEEPALIVE_S)
+            if item is not None:
+                agent.handle(*item)
+                for key, msg in agent.out:
+                    pubs.put(key, encode(msg))
+                agent.out.clear()
+            drive.keepalive()
         token.undeclare()
     if agent.drops.total:
         log.warning("agent %s dropped %d malformed messages: %s", agent.id, agent.drops.total,
                     dict(agent.drops.by_key))
+    if drive.dropped:
+        log.warning("agent %s dropped %d malformed odometry messages", agent.id, drive.dropped)
     return 0
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("agent", help="run one robot (sim drive) in a game")
+    p = sub.add_parser("agent", help="run one robot (simulated or a ROS 2 base) in a game")
     p.add_argument("--id", required=True, help="robot id, e.g. r1")
     p.add_argument("--config", default="A", help="game configuration: name or TOML file")
     p.add_argument("--robots", type=int, help="number of robots (default: the configuration's)")
     p.add_argument("--policy", default="none", help="collision-avoidance policy spec")
     p.add_argument("--seed", type=int, default=0, help="seed for the start-pose noise")
-    p.add_argument("--pose-source", choices=["sim", "tracker"], default="sim",
-                   help="steer by sim truth or by the tracker's poses")
+    p.add_argument("--drive", default="sim", metavar="sim|ros2:NAMESPACE",
+                   help="the body: simulated, or a ROS 2 base's cmd_vel/odom in NAMESPACE "
+                   "(e.g. ros2:/tb1)")
+    p.add_argument("--pose-source", choices=POSE_SOURCES, default=None,
+                   help="steer by the drive's own report (sim truth; odom: a ROS 2 robot's "
+                   "odometry) or by the tracker's poses (default: sim, or odom for ros2)")
+    p.add_argument("--ros2-wire", choices=["rmw_zenoh", "bridge"], default="rmw_zenoh",
+                   help="ROS 2 on zenoh: rmw_zenoh's keys, or zenoh-bridge-ros2dds's")
+    p.add_argument("--ros2-domain", type=int, default=None,
+                   help="ROS domain id (default: ROS_DOMAIN_ID, else 0)")
+    p.add_argument("--odom-origin", metavar="X,Y,YAW",
+                   help="arena pose of the robot's odom frame (default: its start place)")
     bus.add_bus_arguments(p)
     p.set_defaults(func=lambda a: main(
-        AgentOptions(a.id, a.config, a.robots, a.policy, a.seed, a.pose_source),
+        AgentOptions(a.id, a.config, a.robots, a.policy, a.seed,
+                     a.pose_source or ("sim" if a.drive == "sim" else "odom"), a.drive,
+                     a.ros2_wire, a.ros2_domain, a.odom_origin),
         bus.BusOptions.from_args(a)))

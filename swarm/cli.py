@@ -17,6 +17,7 @@ COMMAND_MODULES = [
     "swarm.router",
     "swarm.world",
     "swarm.agent",
+    "swarm.ros2_robot",
     "swarm.launch",
     "swarm.tools",
     "swarm_operator.cli",

@@ -82,8 +82,12 @@ class Children:
         return None
 
     def stop(self, timeout_s: float = 3.0) -> None:
+        """Agents first (a ROS 2 agent stops its robot as it exits), then the other
+        processes, the router last."""
+        agents = [p for p in self.procs if p[0] == "agent"]
         routers = [p for p in self.procs if p[0] == "router"]
-        for group in ([p for p in self.procs if p[0] != "router"], routers):
+        others = [p for p in self.procs if p[0] not in ("agent", "router")]
+        for group in (agents, others, routers):
             for _, _, proc in group:
                 if proc.is_alive():
                     proc.terminate()
@@ -114,6 +118,9 @@ class PlayOptions:
     port: int = 8080
     mined: str | None = None  # the policy file the console's m key uses
     speed: float = 1.0  # realtime: sim seconds per wall second
+    drive: str = "sim"  # sim, or ros2: a stand-in ROS 2 base per robot, driven over the wire
+    ros2_wire: str = "rmw_zenoh"
+    ros2_domain: int | None = None
 
 
 def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
@@ -125,6 +132,23 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
         raise ValueError(f"--operator {o.operator}: expected web or scripted:PERSONA")
     if o.viewer and not o.record:
         raise ValueError("--viewer goes with --record FILE.rrd")
+    ros2_flags: list[str] = []
+    if o.drive not in ("sim", "ros2"):
+        raise ValueError(f"--drive {o.drive}: expected sim or ros2")
+    if o.drive == "ros2":
+        from swarm import ros2
+
+        if o.mode != "realtime":
+            raise ValueError("--drive ros2: ROS 2 robots run on wall time; play with "
+                             "--mode realtime")
+        if o.tracker == "synthetic":
+            raise ValueError("--drive ros2 --tracker synthetic: the synthetic camera draws "
+                             "sim truth, which ROS 2 robots do not have; use video:PATH or "
+                             "device:N")
+        ros2.Wire(o.ros2_wire, ros2.default_domain() if o.ros2_domain is None
+                  else o.ros2_domain)
+        ros2_flags = ["--ros2-wire", o.ros2_wire] + \
+            (["--ros2-domain", str(o.ros2_domain)] if o.ros2_domain is not None else [])
     common = ["--session", o.session]
     flags = ["-v"] * verbose
     children = Children()
@@ -169,13 +193,20 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
                 *flags, "world", *game_args, "--mode", o.mode, "--seed", str(o.seed),
                 "--dt", str(o.dt_s), "--max-sim-time", str(o.max_sim_time_s),
                 "--summary", str(summary_file), "--speed", str(o.speed), *connect,
-                *(f"--wait-for={w}" for w in wait_for)])
+                *(f"--wait-for={w}" for w in wait_for),
+                *(["--referee", "pose"] if o.drive == "ros2" else [])])
             pids = {}
             pose_source = ["--pose-source", "tracker"] if o.tracker else []
             for robot in ids:
+                drive: list[str] = []
+                if o.drive == "ros2":
+                    children.start("ros2-robot", robot, [
+                        *flags, "ros2-robot", "--namespace", f"/{robot}", *game_args,
+                        "--robot", robot, "--speed", str(o.speed), *ros2_flags, *connect])
+                    drive = ["--drive", f"ros2:/{robot}", *ros2_flags]
                 pids[robot] = children.start("agent", robot, [
                     *flags, "agent", "--id", robot, *game_args, "--policy", team[robot],
-                    "--seed", str(o.seed), *pose_source, *connect]).pid
+                    "--seed", str(o.seed), *pose_source, *drive, *connect]).pid
             while world.exitcode is None:
                 crash = children.crashed()
                 if crash is not None:
@@ -207,10 +238,12 @@ def format_summary(s: dict[str, Any]) -> str:
 
 
 def _play_command(args: argparse.Namespace) -> int:
-    options = PlayOptions(args.config, args.robots, args.policy, args.seed, args.mode,
+    mode = args.mode or ("realtime" if args.drive == "ros2" else "lockstep")
+    options = PlayOptions(args.config, args.robots, args.policy, args.seed, mode,
                           args.max_sim_time, args.dt, args.session, args.router, args.record,
                           args.viewer, args.tracker, args.tracker_scale, args.operator,
-                          args.port, args.mined, args.speed)
+                          args.port, args.mined, args.speed, args.drive, args.ros2_wire,
+                          args.ros2_domain)
     try:
         summary = play(options, args.verbose)
     except KeyboardInterrupt:
@@ -234,7 +267,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="policy for all robots (none, fixed, ttc, mined:FILE) or "
                    "r1=fixed,r2=ttc,... (others none)")
     p.add_argument("--seed", type=int, default=1, help="seed for start-pose noise")
-    p.add_argument("--mode", default="lockstep", choices=["lockstep", "realtime"])
+    p.add_argument("--mode", default=None, choices=["lockstep", "realtime"],
+                   help="lockstep (default; reproducible, as fast as it goes) or realtime "
+                   "(default with --drive ros2)")
     p.add_argument("--max-sim-time", type=float, default=600.0, help="end the game at S sim s")
     p.add_argument("--dt", type=float, default=0.1, help="tick length in sim seconds")
     p.add_argument("--speed", type=float, default=1.0,
@@ -253,5 +288,12 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="a web console a person plays in, or a scripted player")
     p.add_argument("--port", type=int, default=8080, help="web console port (default 8080)")
     p.add_argument("--mined", metavar="FILE", help="policy file for the console's m key")
+    p.add_argument("--drive", choices=["sim", "ros2"], default="sim",
+                   help="sim bodies, or a stand-in ROS 2 base per robot (clickswarm "
+                   "ros2-robot, namespace /<id>) driven over the ROS 2 wire")
+    p.add_argument("--ros2-wire", choices=["rmw_zenoh", "bridge"], default="rmw_zenoh",
+                   help="with --drive ros2: rmw_zenoh's keys or zenoh-bridge-ros2dds's")
+    p.add_argument("--ros2-domain", type=int, default=None,
+                   help="with --drive ros2: ROS domain id (default: ROS_DOMAIN_ID, else 0)")
     p.add_argument("--json", action="store_true", help="end with the summary as one JSON line")
     p.set_defaults(func=_play_command)

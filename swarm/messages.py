@@ -55,7 +55,7 @@ class Pose(_Message, frozen=True):
     yaw_rad: float
     vx_mps: float
     vy_mps: float
-    source: Literal["sim", "tracker", "hardware"]
+    source: Literal["sim", "tracker", "odom"]
 
 
 class RobotState(_Message, frozen=True):

@@ -7,7 +7,9 @@ a seed; in ``realtime`` it ticks at wall rate and nobody waits.
 Auctioneer: before the first tick, the sequential single-item auction of the
 interest points (``swarm.auction``); a lost robot's unvisited points are
 auctioned again. Referee: collisions from truth poses (centres closer than two
-radii, counted once per contact), goal reached, mission complete. At the end it
+radii, counted once per contact), or, where there is no truth (ROS 2 robots), from
+the poses the agents steer by (``--referee pose``; the summary's ``referee`` says
+which, and from what source), goal reached, mission complete. At the end it
 publishes a ``game_end`` Event whose detail is the game summary.
 """
 
@@ -49,6 +51,7 @@ COLLISION_M = 2 * ROBOT_RADIUS_M
 STARTUP_TIMEOUT_S = 60.0
 BARRIER_TIMEOUT_S = 5.0
 BID_TIMEOUT_S = 10.0
+REFEREE_SOURCES = ("truth", "pose")
 RECORDER_SLACK_S = 0.9  # lockstep: never more than this sim time ahead of the recorder
 
 
@@ -63,9 +66,12 @@ class WorldOptions:
     wait_for: tuple[str, ...] = ()  # "tracker", "operator:ID", "recorder" (within a slack)
     summary: str | None = None
     speed: float = 1.0  # realtime only: sim seconds per wall second
-
+    referee: str = "truth"  # judge collisions from truth poses, or (no truth) from poses
 
     def __post_init__(self) -> None:
+        if self.referee not in REFEREE_SOURCES:
+            raise ValueError(f"--referee {self.referee}: expected one of "
+                             f"{', '.join(REFEREE_SOURCES)}")
         if self.mode not in ("lockstep", "realtime"):
             raise ValueError(f"--mode {self.mode}: expected lockstep or realtime")
         if not (0.0 < self.dt_s <= 1.0):
@@ -116,6 +122,7 @@ class World:
         self.stop = threading.Event()
         self.round = 0
         self.orphans: list[Any] = []  # points of lost robots, still to auction again
+        self.referee_sources: set[str] = set()  # what the judged poses came from
 
     # ---- inputs -------------------------------------------------------------------------
 
@@ -138,9 +145,10 @@ class World:
                 # it answered a tick sent after it was lost: it is back, whatever the
                 # liveliness tokens said (their put and delete can cross after a cut link)
                 self._rejoin(msg.robot)
-        elif isinstance(msg, Pose) and parts[2] == "truth" and parts[1] == msg.robot \
-                and msg.robot in self.robots:
+        elif isinstance(msg, Pose) and parts[2] == self.options.referee \
+                and parts[1] == msg.robot and msg.robot in self.robots:
             self.robots[msg.robot].truth = msg
+            self.referee_sources.add(msg.source)
         elif isinstance(msg, Bid) and parts[2] == msg.robot:
             self.bids[msg.robot] = msg
         elif isinstance(msg, TrackerStatus):
@@ -337,6 +345,8 @@ class World:
             "wall_time_s": round(wall_s, 3),
             "realtime_factor": round(self.t_s / wall_s, 2) if wall_s > 0 else None,
             "collisions": self.collisions,
+            "referee": self.options.referee if self.options.referee == "truth" else
+            f"pose ({', '.join(sorted(self.referee_sources)) or 'none seen'})",
             "min_pair_distance_m": round(self.min_pair_m, 4) if self.min_pair_m < math.inf
             else None,
             "robots": robots,
@@ -365,7 +375,8 @@ def main(options: WorldOptions, bus_options: bus.BusOptions,
                                         keys.auction("award")])
         world = World(options, game, keys, lambda k, m: pubs.put(k, encode(m)), inbox)
         world.stop = bus.stop_on_signals(stop)
-        for key in (keys.robot("*", "state"), keys.robot("*", "truth"), keys.auction("bid/*"),
+        for key in (keys.robot("*", "state"), keys.robot("*", options.referee),
+                    keys.auction("bid/*"),
                     keys("tracker/status"), keys("recorder/status"), keys("operator/*/status")):
             inbox.subscribe(key)
         inbox.subscribe(keys("alive/**"), kind="liveliness")
@@ -395,10 +406,14 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    "and scripted operators' report of each tick, and stay within "
                    f"{RECORDER_SLACK_S} sim s of what the recorder has on disk")
     p.add_argument("--summary", metavar="FILE", help="write the game summary JSON here")
+    p.add_argument("--referee", choices=REFEREE_SOURCES, default="truth",
+                   help="judge collisions from sim truth, or from the poses the agents steer "
+                   "by (ROS 2 robots: there is no truth)")
     p.add_argument("--speed", type=float, default=1.0,
                    help="realtime mode: sim seconds per wall second (default 1)")
     bus.add_bus_arguments(p)
     p.set_defaults(func=lambda a: main(
         WorldOptions(a.config, a.robots, a.mode, a.dt, a.max_sim_time, a.seed,
-                     tuple(a.wait_for), a.summary, a.speed), bus.BusOptions.from_args(a)))
+                     tuple(a.wait_for), a.summary, a.speed, a.referee),
+        bus.BusOptions.from_args(a)))
 
