@@ -21,6 +21,7 @@ COMMAND_MODULES = [
     "swarm.tools",
     "swarm_operator.cli",
     "swarm.recorder",
+    "swarm.bag",
     "miner.cli",
     "deploy.cli",
     "deploy.experiment",
