@@ -31,7 +31,6 @@ import numpy as np
 from swarm import bus, policies
 from swarm.arena import GameConfig, load_game
 from swarm.auction import best_bid
-from swarm.cli import UserError
 from swarm.drive import Drive, OdomFrame, PoseEstimate, SimDrive, turn_then_drive, wrap
 from swarm.messages import (
     Announce,
@@ -240,7 +239,7 @@ class Agent:
         dt = tick.dt_s if tick.seq > 0 else 0.0
         self.t_s = tick.t_s
         if tick.mode == "lockstep" and not self.drive.simulated:
-            raise UserError(f"agent {self.id}: a ROS 2 robot runs on wall time; play it in a "
+            raise ValueError(f"agent {self.id}: a ROS 2 robot runs on wall time; play it in a "
                             "realtime game (world --mode realtime)")
         if tick.mode == "lockstep" and tick.seq > 0 and self.options.pose_source == "sim":
             self._check_inputs(tick.seq - 1)
@@ -471,7 +470,7 @@ def open_drive(options: AgentOptions, game: GameConfig, session: Any) -> Iterato
     drive, node = ros2.connect_base(session, wire, f"clickswarm_agent_{options.robot}", origin)
     try:
         if not drive.wait_ready(ODOM_WAIT_S):
-            raise UserError(
+            raise TimeoutError(  # an OSError: the CLI's one line and exit status 2
                 f"agent {options.robot}: no odometry on {wire.topic('odom')} within "
                 f"{ODOM_WAIT_S:.0f} s (zenoh key {wire.data_key('odom', ros2.ODOMETRY)}); is "
                 f"the robot up, in namespace {wire.namespace}, domain {wire.domain}, wire "
