@@ -123,6 +123,8 @@ class World:
         self.round = 0
         self.orphans: list[Any] = []  # points of lost robots, still to auction again
         self.referee_sources: set[str] = set()  # what the judged poses came from
+        self.late_ticks = 0  # realtime: ticks sent more than half a period after due
+        self.max_late_s = 0.0
 
     # ---- inputs -------------------------------------------------------------------------
 
@@ -295,6 +297,11 @@ class World:
         complete = False
         while not self.stop.is_set():
             self.t_s = round(self.seq * o.dt_s, 9)
+            if o.mode == "realtime":
+                late_s = time.monotonic() - (started + self.seq * o.dt_s / o.speed)
+                self.max_late_s = max(self.max_late_s, late_s)
+                if late_s > 0.5 * o.dt_s / o.speed:
+                    self.late_ticks += 1
             self.publish(self.keys.clock, Tick(seq=self.seq, t_s=self.t_s, dt_s=o.dt_s,
                                                mode=o.mode))  # type: ignore[arg-type]
             if o.mode == "lockstep":
@@ -352,6 +359,9 @@ class World:
             "robots": robots,
             "dropped": {"world": self.drops.total},
         }
+        if self.options.mode == "realtime":
+            summary["late_ticks"] = self.late_ticks
+            summary["max_tick_lateness_s"] = round(self.max_late_s, 4)
         if self.tracker is not None:
             summary["tracker"] = {"frames": self.tracker.frames,
                                   "rms_error_m": self.tracker.rms_error_m,
