@@ -11,7 +11,9 @@ the launcher (``PR_SET_PDEATHSIG``), so none is left behind even if it is killed
 from __future__ import annotations
 
 import argparse
+import contextlib
 import ctypes
+import dataclasses
 import json
 import logging
 import multiprocessing as mp
@@ -48,12 +50,17 @@ def wait_port(port: int, timeout_s: float = 15.0) -> None:
     raise TimeoutError(f"the router did not listen on 127.0.0.1:{port} within {timeout_s} s")
 
 
-def _child(argv: list[str]) -> None:
-    """Entry point of every child: die with the parent, then run the CLI."""
+def die_with_parent() -> None:
+    """Have the kernel send this process SIGTERM when its parent dies (Linux)."""
     try:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
     except OSError:
         pass
+
+
+def _child(argv: list[str]) -> None:
+    """Entry point of every child: die with the parent, then run the CLI."""
+    die_with_parent()
     from swarm import cli
 
     sys.exit(cli.main(argv))
@@ -107,7 +114,7 @@ class PlayOptions:
     session: str = "default"
     router: str | None = None  # an endpoint: join that router instead of starting one
     record: str | None = None  # .rrd file
-    viewer: str | None = None  # spawn or URL, with record
+    viewer: str | None = None  # spawn or URL (without record: recorded to a temporary file)
     tracker: str | None = None  # a tracker --source, e.g. synthetic
     tracker_scale: float = 0.5
     operator: str | None = None  # web or scripted:NAME
@@ -123,8 +130,9 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
     team = policies.parse_team(o.policy, ids)
     if o.operator not in (None, "web") and not o.operator.startswith("scripted:"):
         raise ValueError(f"--operator {o.operator}: expected web or scripted:PERSONA")
-    if o.viewer and not o.record:
-        raise ValueError("--viewer goes with --record FILE.rrd")
+    if o.viewer == "web":
+        raise ValueError("viewer 'web' is served by the play command; here pass the URL "
+                         "of a running viewer (swarm.webviewer.serve() gives one)")
     common = ["--session", o.session]
     flags = ["-v"] * verbose
     children = Children()
@@ -132,6 +140,7 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
     try:
         with tempfile.TemporaryDirectory(prefix="clickswarm-") as tmp:
             summary_file = Path(tmp) / "summary.json"
+            record = o.record or (str(Path(tmp) / "game.rrd") if o.viewer else None)
             if o.router is None:
                 port = free_port()
                 endpoint = f"tcp/127.0.0.1:{port}"
@@ -143,10 +152,10 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
             connect = ["--connect", endpoint, *common]
             game_args = ["--config", o.config] + (["--robots", str(o.robots)] if o.robots else [])
             wait_for = []
-            if o.record:
+            if record:
                 wait_for.append("recorder")
                 children.start("recorder", "recorder", [
-                    *flags, "record", "--out", o.record, "--config", o.config, *connect,
+                    *flags, "record", "--out", record, "--config", o.config, *connect,
                     *(["--viewer", o.viewer] if o.viewer else [])])
             if o.tracker:
                 wait_for.append("tracker")
@@ -211,17 +220,30 @@ def _play_command(args: argparse.Namespace) -> int:
                           args.max_sim_time, args.dt, args.session, args.router, args.record,
                           args.viewer, args.tracker, args.tracker_scale, args.operator,
                           args.port, args.mined, args.speed)
-    try:
-        summary = play(options, args.verbose)
-    except KeyboardInterrupt:
-        print("clickswarm play: interrupted; every process stopped", file=sys.stderr)
-        return 130
-    except (RuntimeError, TimeoutError) as exc:
-        print(f"clickswarm play: error: {exc}; every process stopped", file=sys.stderr)
-        return 1
-    print(format_summary(summary))
-    if args.json:
-        print(json.dumps(summary))
+    with contextlib.ExitStack() as stack:
+        from swarm import webviewer
+
+        try:
+            viewer = None
+            if options.viewer == "web":
+                viewer = stack.enter_context(webviewer.serve())
+                print(f"clickswarm: web viewer at {viewer.url}", file=sys.stderr, flush=True)
+                options = dataclasses.replace(options, viewer=viewer.grpc_url)
+            summary = play(options, args.verbose)
+        except KeyboardInterrupt:
+            print("clickswarm play: interrupted; every process stopped", file=sys.stderr)
+            return 130
+        except (RuntimeError, TimeoutError) as exc:
+            print(f"clickswarm play: error: {exc}; every process stopped", file=sys.stderr)
+            return 1
+        print(format_summary(summary))
+        if args.json:
+            print(json.dumps(summary))
+        if viewer is not None:  # a lockstep game may be over before a browser is there
+            sys.stdout.flush()
+            print(f"clickswarm: game over; the web viewer keeps it at {viewer.url} until "
+                  "Ctrl-C", file=sys.stderr, flush=True)
+            webviewer.hold(viewer)
     return 0
 
 
@@ -243,8 +265,10 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--router", metavar="ENDPOINT",
                    help="join this router instead of starting one (e.g. tcp/127.0.0.1:7447)")
     p.add_argument("--record", metavar="FILE.rrd", help="record the game with rerun")
-    p.add_argument("--viewer", metavar="spawn|URL", help="with --record: also stream to a "
-                   "rerun viewer (spawn one, or a URL such as rerun+http://127.0.0.1:9876/proxy)")
+    p.add_argument("--viewer", metavar="spawn|web|URL", help="also stream the game to a rerun "
+                   "viewer: spawn one, serve rerun's web viewer on 127.0.0.1 (web: prints its "
+                   "URL, serves until Ctrl-C), or a URL such as rerun+http://127.0.0.1:9876/proxy;"
+                   " without --record the game is recorded to a temporary file")
     p.add_argument("--tracker", metavar="SOURCE", help="steer by the camera tracker's poses: "
                    "synthetic, video:PATH or device:N")
     p.add_argument("--tracker-scale", type=float, default=0.5,

@@ -496,11 +496,26 @@ def _inspect(args: argparse.Namespace) -> int:
 def _replay(args: argparse.Namespace) -> int:
     if not FilePath(args.file).is_file():
         raise ValueError(f"recording {args.file}: no such file")
+    if args.web:
+        return _replay_web(args.file, args.dry_run)
     cmd = replay_command(args.file)
     if args.dry_run:
         print(" ".join(cmd))
         return 0
     return subprocess.call(cmd)
+
+
+def _replay_web(path: str, dry_run: bool) -> int:
+    """Serve rerun's web viewer on the recording until Ctrl-C; print the page's URL."""
+    from swarm import launch, webviewer
+
+    if dry_run:
+        print(" ".join(webviewer.command(launch.free_port(), launch.free_port(), [path])))
+        return 0
+    with webviewer.serve([path]) as viewer:
+        print(viewer.url, flush=True)
+        webviewer.hold(viewer)
+    return 0
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
@@ -519,5 +534,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
 
     p = sub.add_parser("replay", help="open the rerun viewer on a recording")
     p.add_argument("file", metavar="FILE.rrd")
+    p.add_argument("--web", action="store_true",
+                   help="serve rerun's web viewer on 127.0.0.1 instead (for a host without a "
+                   "screen): print its URL, serve until Ctrl-C")
     p.add_argument("--dry-run", action="store_true", help="print the viewer command, do not run it")
     p.set_defaults(func=_replay)

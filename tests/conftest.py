@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import os
+import queue
+import re
 import signal
 import subprocess
 import sys
@@ -64,6 +66,52 @@ def drive_straight(pos: dict, goals: dict, paused: dict, dt_s: float) -> None:
         step = 0.0 if paused[rid] else min(TOP_SPEED_MPS * dt_s, d)
         if d > 0:
             pos[rid] = (x + step * (gx - x) / d, y + step * (gy - y) / d)
+
+
+class Lines:
+    """The lines a child writes to one of its pipes, read on a thread, so that a test
+    can wait for one with a time limit."""
+
+    def __init__(self, pipe) -> None:
+        self.seen: list[str] = []
+        self._queue: queue.Queue[str | None] = queue.Queue()
+        self._thread = threading.Thread(target=self._read, args=(pipe,), daemon=True)
+        self._thread.start()
+
+    def _read(self, pipe) -> None:
+        for line in pipe:
+            self._queue.put(line.rstrip("\n"))
+        self._queue.put(None)
+
+    def wait_for(self, pattern: str, timeout: float = 30.0) -> re.Match:
+        """The first line (from the last one matched on) that matches ``pattern``."""
+        deadline = time.monotonic() + timeout
+        while (left := deadline - time.monotonic()) > 0:
+            try:
+                line = self._queue.get(timeout=left)
+            except queue.Empty:
+                break
+            if line is None:
+                break
+            self.seen.append(line)
+            if found := re.search(pattern, line):
+                return found
+        raise AssertionError(f"no line matching {pattern!r} within {timeout} s; "
+                             f"got: {self.seen[-10:]}")
+
+
+CHROMIUM = "/usr/bin/chromium"
+CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                 "--disable-component-update", "--disable-sync", "--no-first-run"]
+WEBGL_ARGS = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader"]  # for rerun's viewer
+needs_chromium = pytest.mark.skipif(not os.path.exists(CHROMIUM),
+                                    reason=f"{CHROMIUM} missing: apt-get install chromium")
+
+
+def launch_chromium(playwright, *extra_args: str):
+    """Debian's Chromium, headless, as DESIGN.md says (``playwright install`` not needed)."""
+    return playwright.chromium.launch(executable_path=CHROMIUM, headless=True,
+                                      args=[*CHROMIUM_ARGS, *extra_args])
 
 
 def pid_alive(pid: int) -> bool:

@@ -17,20 +17,18 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import free_port, stop_process, wait_port
+from conftest import free_port, launch_chromium, needs_chromium, stop_process, wait_port
 
 from swarm import bus
 from swarm.messages import Command, DropCounter, RobotState
 
-CHROMIUM = "/usr/bin/chromium"
 ROOT = Path(__file__).resolve().parents[1]
 SESSION = "browser"
 ROBOTS = ("r1", "r2", "r3")
 ENV = dict(os.environ, PYTHONUNBUFFERED="1",
            PYTHONPATH=os.pathsep.join([str(ROOT / "operator"), str(ROOT)]))
 
-pytestmark = pytest.mark.skipif(not Path(CHROMIUM).exists(),
-                                reason=f"{CHROMIUM} missing: apt-get install chromium")
+pytestmark = needs_chromium
 
 
 def clickswarm(*args: str) -> subprocess.Popen:
@@ -91,10 +89,7 @@ def test_console_in_chromium(router: str, tmp_path: Path) -> None:
             assert seen.wait_for(lambda: all(seen.mode(r) == "moving" for r in ROBOTS),
                                  timeout=30.0), "the game did not start"
             with sync_playwright() as p:
-                browser = p.chromium.launch(
-                    executable_path=CHROMIUM, headless=True,
-                    args=["--no-sandbox", "--disable-gpu", "--disable-background-networking",
-                          "--disable-component-update", "--disable-sync", "--no-first-run"])
+                browser = launch_chromium(p)
                 try:
                     page = browser.new_page(viewport={"width": 1400, "height": 820})
                     page.goto(f"http://127.0.0.1:{port}/")
