@@ -20,6 +20,7 @@ COMMAND_MODULES = [
     "swarm.launch",
     "swarm.tools",
     "swarm_operator.cli",
+    "swarm_operator.study",
     "swarm.recorder",
     "miner.cli",
     "deploy.cli",

@@ -99,6 +99,21 @@ class Lines:
         raise AssertionError(f"no line matching {pattern!r} within {timeout} s; "
                              f"got: {self.seen[-10:]}")
 
+    def rest(self, timeout: float = 10.0) -> list[str]:
+        """The lines still to come, until the pipe closes (or ``timeout``)."""
+        lines: list[str] = []
+        deadline = time.monotonic() + timeout
+        while (left := deadline - time.monotonic()) > 0:
+            try:
+                line = self._queue.get(timeout=left)
+            except queue.Empty:
+                break
+            if line is None:
+                break
+            lines.append(line)
+        self.seen += lines
+        return lines
+
 
 CHROMIUM = "/usr/bin/chromium"
 CHROMIUM_ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",

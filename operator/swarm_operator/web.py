@@ -4,9 +4,16 @@ An aiohttp server (loopback unless told otherwise) serves a static page and a
 WebSocket bridge. Bus -> page: the arena and interest points once, then the
 latest poses, states, paths, events and clock, coalesced to at most
 ``UPDATE_HZ`` updates a second so the page keeps up with a lockstep game.
-Page -> bus: clicks and keys become Commands (``issued_by`` ``operator:web``,
-``t_s`` the latest world tick seen, ``view_t_s`` the sim time of what the page
-showed), so the recorder logs them. WebSockets from another origin get 403.
+Page -> bus: clicks and keys become Commands (``issued_by`` ``operator:web``, or
+the player's name in a study, ``t_s`` the latest world tick seen, ``view_t_s``
+the sim time of what the page showed), so the recorder logs them. WebSockets
+from another origin get 403.
+
+A study (``swarm_operator.study``) keeps one console up across a player's games:
+``new_game`` starts the page over with the next game's arena, ``show_study``
+puts the player's name and "game k of N" on it, and the page's start button
+calls the study's ``on_start``. Those two run on the server's event loop
+(``post`` hands them over from another thread).
 """
 
 from __future__ import annotations
@@ -14,8 +21,10 @@ from __future__ import annotations
 import asyncio
 import json
 import logging
+import queue
 import signal
 import threading
+from collections.abc import Callable, Iterable
 from importlib import resources
 from typing import Any
 
@@ -46,9 +55,20 @@ MAX_EVENTS_KEPT = 200
 class Console:
     """The console's view of the game and the translation of page actions to Commands."""
 
-    def __init__(self, game: GameConfig, keys: bus.Keys, mined: str | None = None) -> None:
-        self.game, self.keys, self.mined = game, keys, mined
+    def __init__(self, game: GameConfig, keys: bus.Keys, mined: str | None = None,
+                 issued_by: str = ISSUED_BY) -> None:
+        self.game, self.keys, self.mined, self.issued_by = game, keys, mined, issued_by
         self.drops = DropCounter("operator web")
+        self.study: dict[str, Any] | None = None  # what the page shows of a study
+        self.on_start: Callable[[], str] | None = None  # the page's start button
+        self.clicks = 0  # Commands to one robot (pause/resume/toggle) in this game
+        self._posted: queue.SimpleQueue[Callable[[], None]] = queue.SimpleQueue()
+        self._due: set[str] = set()  # messages the pump sends to every page: hello, study
+        self.new_game(game)
+
+    def new_game(self, game: GameConfig) -> None:
+        """Start over with another game (a study's next one): the page gets a new hello."""
+        self.game = game
         self.poses: dict[str, Pose] = {}
         self.states: dict[str, RobotState] = {}
         self.paths: dict[str, Path] = {}
@@ -56,7 +76,28 @@ class Console:
         self.tick: Tick | None = None
         self.collisions = 0
         self.visited: set[str] = set()
+        self.over = False
+        self.clicks = 0
         self._dirty: dict[str, Any] = {}
+        self._due.add("hello")
+
+    def show_study(self, status: dict[str, Any]) -> None:
+        self.study = status
+        self._due.add("study")
+
+    def post(self, action: Callable[[], None]) -> None:
+        """Run ``action`` on the server's loop (thread-safe), before its next update."""
+        self._posted.put(action)
+
+    def run_posted(self) -> None:
+        while not self._posted.empty():
+            self._posted.get()()
+
+    def take(self, what: str) -> bool:
+        """Whether ``what`` (hello, study) is due to be sent to every page; clears it."""
+        due = what in self._due
+        self._due.discard(what)
+        return due
 
     def hello(self) -> dict[str, Any]:
         arena = self.game.arena
@@ -70,6 +111,7 @@ class Console:
             "robots": [r.id for r in self.game.robots],
             "points": [{"id": p.id, "x_m": p.x_m, "y_m": p.y_m} for p in self.game.points],
             "mined": self.mined,
+            "study": self.study,
         }
 
     def absorb(self, key: str, payload: bytes) -> None:
@@ -102,6 +144,8 @@ class Console:
     def _event(self, event: Event) -> None:
         if event.kind == "collision":
             self.collisions += 1
+        if event.kind == "game_end":
+            self.over = True
         if event.kind == "goal_reached":
             point = event.detail.get("point", event.detail.get("goal"))
             if isinstance(point, str):
@@ -147,6 +191,8 @@ class Console:
         robot = action.get("robot", "")
         if robot and robot not in self.robot_ids():
             raise ValueError(f"robot {robot!r}: not in this game")
+        if self.over:
+            raise ValueError("the game is over")
         if kind == "click":
             if not robot:
                 raise ValueError("click: which robot?")
@@ -169,8 +215,10 @@ class Console:
 
     def _cmd(self, op: str, robot: str, policy: str,
              view_t_s: float | None) -> tuple[str, Command]:
-        cmd = Command(op=op, issued_by=ISSUED_BY, t_s=self.world_t_s(),  # type: ignore[arg-type]
+        cmd = Command(op=op, issued_by=self.issued_by, t_s=self.world_t_s(),  # type: ignore[arg-type]
                       robot=robot, policy=policy, view_t_s=view_t_s)
+        if robot and op != "set_policy" and self.tick is not None:
+            self.clicks += 1
         return (self.keys.robot(robot, "cmd") if robot else self.keys.fleet_cmd), cmd
 
 
@@ -216,16 +264,25 @@ def make_app(console: Console, pubs: bus.Publishers, inbox: bus.Inbox, host: str
             sockets.discard(ws)
         return ws
 
+    async def broadcast(message: dict[str, Any]) -> None:
+        text = json.dumps(message)
+        await asyncio.gather(*(ws.send_str(text) for ws in list(sockets)),
+                             return_exceptions=True)
+
     async def pump(app: web.Application) -> Any:
         async def loop() -> None:
             while True:
+                console.run_posted()
+                if console.take("hello"):
+                    await broadcast(console.hello())
+                    await broadcast(console.update(full=True) or {})
+                if console.take("study"):
+                    await broadcast({"type": "study", "study": console.study})
                 for _, key, payload in inbox.drain():
                     console.absorb(key, payload)
                 update = console.update()
                 if update is not None and sockets:
-                    text = json.dumps(update)
-                    await asyncio.gather(*(ws.send_str(text) for ws in list(sockets)),
-                                         return_exceptions=True)
+                    await broadcast(update)
                 await asyncio.sleep(1.0 / UPDATE_HZ)
 
         task = asyncio.create_task(loop())
@@ -247,6 +304,10 @@ def _act(console: Console, pubs: bus.Publishers, text: str) -> dict[str, Any]:
         action = json.loads(text)
         if not isinstance(action, dict):
             raise ValueError("expected a JSON object")
+        if action.get("type") == "start":
+            if console.on_start is None:
+                raise ValueError("start: there is no study; the game starts by itself")
+            return {"type": "notice", "text": console.on_start()}
         key, cmd = console.command(action)
     except ValueError as exc:
         return {"type": "notice", "text": str(exc)}
@@ -261,8 +322,17 @@ def main(options: bus.BusOptions, host: str = "127.0.0.1", port: int = 8080,
          stop: threading.Event | None = None) -> int:
     """Serve the console on http://HOST:PORT/ until SIGINT/SIGTERM or ``stop``."""
     game = load_game(config, robots)
-    keys = bus.Keys(options.session)
-    console = Console(game, keys, mined)
+    console = Console(game, bus.Keys(options.session), mined)
+    return serve(options, console, host, port, stop)
+
+
+def serve(options: bus.BusOptions, console: Console, host: str = "127.0.0.1",
+          port: int = 8080, stop: threading.Event | None = None,
+          robots: Iterable[str] = (),
+          announce: Callable[[str], None] = lambda url: print(url, flush=True)) -> int:
+    """Serve ``console`` on the bus until SIGINT/SIGTERM or ``stop``; ``announce`` gets the
+    URL once the page is served. Commands can go to ``robots`` (default: the game's)."""
+    keys = console.keys
     with bus.open_session(options) as session:
         inbox = bus.Inbox(session)
         for key in (keys.clock, keys.event, keys.robot("*", "pose"), keys.robot("*", "state"),
@@ -270,22 +340,22 @@ def main(options: bus.BusOptions, host: str = "127.0.0.1", port: int = 8080,
             inbox.subscribe(key)
         token = session.liveliness().declare_token(keys.alive("operator", "web"))
         # declared up front: a declaration mid-game can stall the router (see bus.Publishers)
-        pubs = bus.Publishers(session, [keys.fleet_cmd,
-                                        *(keys.robot(r.id, "cmd") for r in game.robots)])
+        pubs = bus.Publishers(session, [keys.fleet_cmd, *(keys.robot(r, "cmd") for r in
+                                                          (robots or console.robot_ids()))])
         app = make_app(console, pubs, inbox, host, port)
-        asyncio.run(_serve(app, host, port, stop))
+        asyncio.run(_serve(app, host, port, stop, announce))
         token.undeclare()
     return 0
 
 
-async def _serve(app: web.Application, host: str, port: int,
-                 stop: threading.Event | None) -> None:
+async def _serve(app: web.Application, host: str, port: int, stop: threading.Event | None,
+                 announce: Callable[[str], None]) -> None:
     runner = web.AppRunner(app, handle_signals=False)
     await runner.setup()
     site = web.TCPSite(runner, host, port)
     await site.start()
     shown = f"[{host}]" if ":" in host else host
-    print(f"http://{shown}:{port}/", flush=True)
+    announce(f"http://{shown}:{port}/")
     done = asyncio.Event()
     loop = asyncio.get_running_loop()
     if threading.current_thread() is threading.main_thread():

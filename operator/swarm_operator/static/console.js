@@ -9,7 +9,7 @@
   const canvas = document.getElementById("arena");
   const ctx = canvas.getContext("2d");
   const game = { hello: null, poses: {}, states: {}, paths: {}, visited: new Set(),
-                 collisions: 0, tick: null, t_s: 0, selected: null, sent: [] };
+                 collisions: 0, tick: null, t_s: 0, selected: null, sent: [], study: null };
   let socket = null;
   let dirty = true;
 
@@ -75,6 +75,28 @@
     if (id) { game.selected = id; send({ type: "click", robot: id }); dirty = true; }
   });
 
+  document.getElementById("start").addEventListener("click", (e) => {
+    e.currentTarget.hidden = true;
+    send({ type: "start" });
+  });
+
+  // a study: the player's name, game k of N, and a start button for each game
+  function showStudy() {
+    const s = game.study;
+    document.getElementById("study").hidden = !s;
+    if (!s) return;
+    document.getElementById("player").textContent = `player ${s.player}`;
+    document.getElementById("gameno").textContent =
+      `game ${s.game} of ${s.games}` + (s.config ? ` (config ${s.config})` : "");
+    const text = { ready: "Press start when you are ready.", starting: "starting the game…",
+                   playing: "playing", mining: "mining your games…",
+                   done: s.report ? `done; report: ${s.report}` : "done" }[s.state] || s.state;
+    document.getElementById("studytext").textContent = (s.last ? `${s.last}. ` : "") + text;
+    const start = document.getElementById("start");
+    start.hidden = s.state !== "ready";
+    start.textContent = `Start game ${s.game} of ${s.games}`;
+  }
+
   document.getElementById("fleet").addEventListener("click", (e) => {
     e.currentTarget.blur();
     send({ type: "fleet", op: fleetOp() });
@@ -101,10 +123,17 @@
   });
 
   function onMessage(msg) {
-    if (msg.type === "hello") {
-      game.hello = msg;
+    if (msg.type === "hello") {  // a new game (a study's next one) starts the page over
+      Object.assign(game, { hello: msg, poses: {}, states: {}, paths: {}, visited: new Set(),
+                            collisions: 0, tick: null, t_s: 0, selected: null, over: false,
+                            study: msg.study });
       document.getElementById("config").textContent = `config ${msg.config}`;
+      document.getElementById("log").replaceChildren();
+      showStudy();
       fit();
+    } else if (msg.type === "study") {
+      game.study = msg.study;
+      showStudy();
     } else if (msg.type === "update") {
       Object.assign(game.poses, msg.poses);
       Object.assign(game.states, msg.states);
@@ -132,8 +161,10 @@
     socket = new WebSocket(`ws://${location.host}/ws`);
     socket.onmessage = (e) => onMessage(JSON.parse(e.data));
     socket.onclose = () => {
-      notice(game.over ? "game over" : "connection lost; retrying…");
-      if (!game.over) setTimeout(connect, 1000);
+      const finished = game.study ? game.study.state === "done" : game.over;
+      notice(finished ? (game.study ? "study complete" : "game over")
+                      : "connection lost; retrying…");
+      if (!finished) setTimeout(connect, 1000);
     };
     socket.onopen = () => notice("");
   }
@@ -284,6 +315,7 @@
   window.clickswarm = {
     game,
     ready: () => game.hello !== null && Object.keys(game.poses).length > 0,
+    study: () => game.study,
     robotIds,
     robotClientXY(id) {
       const p = game.poses[id];

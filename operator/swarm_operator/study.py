@@ -1,0 +1,308 @@
+"""``clickswarm study``: a person's series of realtime console games, recorded and mined.
+
+The paper's players (section 4) each played a series of games, the interest
+points different in each; their clicks were mined into one policy per player.
+Here a player plays ``--games N`` realtime games in the web console, one after
+another, the configurations taken in turn from ``--configs``. One console stays
+up at one URL for the whole series (the page never reloads): it shows the
+player's name, "game k of N" and a start button, and each game starts when the
+player presses it. Every Command carries the player's name in ``issued_by``.
+Game k is played by the launcher (:func:`swarm.launch.play`) on a router the
+study keeps for all its games, and recorded to ``OUT/NAME/<config>-<k>.rrd``.
+At the end the player's games with a click are mined (``mine --by-operator``)
+into ``OUT/NAME/`` (report.md, policy.json, range.png, train.arff) and the
+report's path is printed. Several players' studies mined together
+(``clickswarm mine OUT/*/*.rrd --by-operator --out OUT``) give one policy per player.
+
+:class:`Study` is the series without I/O (which game is next, where it goes,
+what the page shows); :func:`main` is the edge: router, console, games, miner.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import re
+import signal
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+log = logging.getLogger(__name__)
+
+PLAYER_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_-]{0,31}$")
+SESSION = "study"
+GAMES = 5  # as each of the paper's players played
+
+
+@dataclass(frozen=True)
+class Played:
+    """One game of the series, as it ended."""
+
+    k: int
+    config: str
+    recording: Path
+    clicks: int
+    summary: dict[str, Any]
+
+    def line(self, games: int) -> str:
+        s = self.summary
+        return (f"game {self.k} of {games} ({self.config}): mission "
+                f"{'complete' if s['mission_complete'] else 'NOT complete'} in "
+                f"{s['sim_time_s']} sim s, {s['collisions']} collisions, {self.clicks} clicks")
+
+
+@dataclass
+class Study:
+    """A player's series of games: ready -> playing -> ready ... -> mining -> done."""
+
+    player: str
+    configs: tuple[str, ...]
+    games: int
+    out: Path
+    state: str = "ready"
+    played: list[Played] = field(default_factory=list)
+    last: str = ""  # what the page says about the game before
+    report: Path | None = None
+
+    def __post_init__(self) -> None:
+        if not PLAYER_NAME.match(self.player):
+            raise ValueError(f"--player {self.player!r}: expected a name of letters, digits, "
+                             "'_' or '-', starting with a letter (at most 32)")
+        if self.games < 1:
+            raise ValueError(f"--games {self.games}: expected at least 1")
+        if not self.configs or not all(self.configs):
+            raise ValueError(f"--configs {','.join(self.configs)!r}: expected a list such as "
+                             "A,C,D")
+
+    @property
+    def k(self) -> int:
+        """The game being played, or the next one."""
+        return min(len(self.played) + 1, self.games)
+
+    def config(self, k: int) -> str:
+        return self.configs[(k - 1) % len(self.configs)]
+
+    def recording(self, k: int) -> Path:
+        return self.out / self.player / f"{self.config(k)}-{k}.rrd"
+
+    def start(self) -> str:
+        """The player pressed start."""
+        if self.state != "ready":
+            raise ValueError(f"game {self.k} cannot start: the study is {self.state}")
+        self.state = "playing"
+        return f"game {self.k} of {self.games} is starting"
+
+    def finish(self, clicks: int, summary: dict[str, Any]) -> Played:
+        k = self.k
+        played = Played(k, self.config(k), self.recording(k), clicks, summary)
+        self.played.append(played)
+        self.last = played.line(self.games)
+        self.state = "mining" if len(self.played) >= self.games else "ready"
+        return played
+
+    def failed(self, reason: str) -> None:
+        """The game could not be played: the player may start it again."""
+        self.last = f"game {self.k} failed ({reason}); start it again"
+        self.state = "ready"
+
+    def mined(self, report: Path | None, note: str = "") -> None:
+        self.report, self.state = report, "done"
+        self.last = note or self.last
+
+    def to_mine(self) -> list[Path]:
+        """The recordings with a click (``mine`` refuses a recording without one)."""
+        return [p.recording for p in self.played if p.clicks]
+
+    def status(self) -> dict[str, Any]:
+        """What the page shows."""
+        return {"player": self.player, "game": self.k, "games": self.games,
+                "config": self.config(self.k), "state": self.state, "last": self.last,
+                "report": str(self.report) if self.report else None}
+
+
+def mine(study: Study) -> tuple[Path | None, str]:
+    """Mine the player's games into ``OUT/NAME/``; (report, what to say)."""
+    from miner.mine import mine_files
+
+    files = study.to_mine()
+    if not files:
+        return None, f"no game of {study.player} had a click: nothing to mine"
+    try:
+        mined = mine_files(files, study.out, by_operator=True)
+    except ValueError as exc:
+        return None, f"nothing mined: {exc}"
+    ours = {m.operator: m for m in mined}[study.player]
+    cv = ours.doc["metrics"]["cross_validation"]
+    return ours.out / "report.md", (f"mined {len(files)} game(s) of {study.player}: "
+                                    f"{ours.doc['training']['instances']} instances, "
+                                    f"cross-validation {cv['correct_pct']:.1f} % correct")
+
+
+class _Console:
+    """The console of the whole series, served on a thread of its own."""
+
+    def __init__(self, study: Study, endpoint: str, port: int) -> None:
+        from swarm import bus
+        from swarm.arena import load_game
+        from swarm_operator import web
+
+        self.study = study
+        self.lock = threading.Lock()
+        self.started = threading.Event()
+        self.stop = threading.Event()
+        self.url = ""
+        self.error: BaseException | None = None
+        self.games = [load_game(study.config(k)) for k in range(1, study.games + 1)]
+        self.console = web.Console(self.games[0], bus.Keys(SESSION), issued_by=study.player)
+        self.console.show_study(study.status())
+        self.console.on_start = self._on_start
+        robots = sorted({r.id for g in self.games for r in g.robots})
+        options = bus.BusOptions(connect=(endpoint,), session=SESSION)
+        self.thread = threading.Thread(target=self._serve, daemon=True,
+                                       args=(web.serve, options, port, robots))
+
+    def _serve(self, serve: Any, options: Any, port: int, robots: list[str]) -> None:
+        try:
+            serve(options, self.console, port=port, stop=self.stop, robots=robots,
+                  announce=lambda url: setattr(self, "url", url))
+        except BaseException as exc:  # noqa: BLE001 - handed to the main thread
+            self.error = exc
+
+    def _on_start(self) -> str:  # on the server's loop
+        with self.lock:
+            try:
+                text = self.study.start()
+            except ValueError as exc:
+                return str(exc)
+            self.console.show_study(self.study.status())
+        self.started.set()
+        return text
+
+    def open(self, timeout_s: float = 30.0) -> str:
+        self.thread.start()
+        deadline = time.monotonic() + timeout_s
+        while not self.url:
+            self._check()
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"the console did not listen within {timeout_s:g} s")
+            time.sleep(0.05)
+        return self.url
+
+    def _check(self) -> None:
+        if self.error is not None:
+            raise self.error
+        if self.url and not self.thread.is_alive():
+            raise RuntimeError("the console stopped")
+
+    def wait_start(self) -> None:
+        while not self.started.wait(0.2):
+            self._check()
+        self.started.clear()
+        k = self.study.k
+        self.console.post(lambda: self.console.new_game(self.games[k - 1]))
+
+    def update(self, change: Any) -> Any:
+        """Apply ``change(study)`` and show the page the new status."""
+        with self.lock:
+            result = change(self.study)
+            status = self.study.status()
+        self.console.post(lambda: self.console.show_study(status))
+        return result
+
+    def close(self) -> None:
+        time.sleep(0.5)  # the page gets the last status
+        self.stop.set()
+        self.thread.join(5.0)
+
+
+def main(study: Study, speed: float = 1.0, port: int = 8080, max_sim_time_s: float = 600.0,
+         verbose: int = 0) -> int:
+    """Run the series: one router and one console for all games; mine at the end."""
+    from swarm.arena import load_game
+    from swarm.launch import Children, PlayOptions, free_port, play, wait_port
+
+    for config in set(study.configs):
+        load_game(config)  # a bad name fails here, not after a game
+    if speed <= 0:
+        raise ValueError(f"--speed {speed}: expected a positive number")
+    if not 0 < port < 65536:
+        raise ValueError(f"--port {port}: expected 1-65535")
+    (study.out / study.player).mkdir(parents=True, exist_ok=True)
+    children = Children()
+    previous = signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
+    console = None
+    try:
+        router_port = free_port()
+        endpoint = f"tcp/127.0.0.1:{router_port}"
+        children.start("router", "router", [*["-v"] * verbose, "router", "--listen", endpoint,
+                                            "--session", SESSION])
+        wait_port(router_port)
+        console = _Console(study, endpoint, port)
+        url = console.open()
+        print(f"clickswarm study: player {study.player}, {study.games} game(s) of "
+              f"{','.join(study.configs)}: open {url}", flush=True)
+        while len(study.played) < study.games:
+            console.wait_start()
+            k = study.k
+            options = PlayOptions(config=study.config(k), policy="none", seed=k,
+                                  mode="realtime", speed=speed, max_sim_time_s=max_sim_time_s,
+                                  session=SESSION, router=endpoint,
+                                  record=str(study.recording(k)))
+            try:
+                summary = play(options, verbose)
+            except (RuntimeError, TimeoutError) as exc:
+                log.warning("game %d: %s", k, exc)
+                console.update(lambda s, e=exc: s.failed(str(e)))
+                continue
+            clicks = console.console.clicks
+            played = console.update(lambda s, sm=summary, n=clicks: s.finish(n, sm))
+            print(f"{played.line(study.games)} -> {played.recording}", flush=True)
+        report, note = mine(study)
+        console.update(lambda s: s.mined(report, note))
+        print(note, flush=True)
+        if report is None:
+            return 1
+        print(f"report: {report}", flush=True)
+        return 0
+    finally:
+        if console is not None:
+            console.close()
+        children.stop()
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _study_command(args: argparse.Namespace) -> int:
+    study = Study(args.player, tuple(c.strip() for c in args.configs.split(",")), args.games,
+                  args.out)
+    try:
+        return main(study, args.speed, args.port, args.max_sim_time, args.verbose)
+    except KeyboardInterrupt:
+        print(f"clickswarm study: interrupted after {len(study.played)} game(s); their "
+              f"recordings are in {study.out / study.player}", file=sys.stderr)
+        return 130
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("study", help="a person's series of console games, recorded and mined",
+                       description="Play a series of realtime games in the web console as "
+                       "PLAYER (one start button per game), record each to "
+                       "OUT/PLAYER/<config>-<k>.rrd, then mine them (mine --by-operator) into "
+                       "OUT/PLAYER/report.md.")
+    p.add_argument("--player", required=True, metavar="NAME",
+                   help="the player's name: in every Command's issued_by and the folder name")
+    p.add_argument("--games", type=int, default=GAMES,
+                   help=f"number of games (default {GAMES})")
+    p.add_argument("--configs", default="A,C,D",
+                   help="configurations, played in turn (default A,C,D)")
+    p.add_argument("--speed", type=float, default=1.0,
+                   help="sim seconds per wall second (default 1)")
+    p.add_argument("--out", type=Path, default=Path("study"),
+                   help="study folder; the player's games go to OUT/PLAYER/ (default study)")
+    p.add_argument("--port", type=int, default=8080, help="console port (default 8080)")
+    p.add_argument("--max-sim-time", type=float, default=600.0,
+                   help="end a game at S sim s (default 600)")
+    p.set_defaults(func=_study_command)
