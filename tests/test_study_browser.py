@@ -11,6 +11,7 @@ started is still alive.
 from __future__ import annotations
 
 import math
+import os
 import re
 import subprocess
 import time
@@ -23,6 +24,7 @@ from conftest import stop_process as stop
 from swarm import rrd
 from swarm.messages import Command
 
+ROOT = Path(__file__).resolve().parents[1]
 PLAYER = "alice"
 CONFIGS = ("intersect", "close")
 NEAR_M, APART_M = 0.35, 0.40
@@ -98,6 +100,8 @@ def test_a_players_two_game_study(tmp_path: Path) -> None:
                         "clickswarm.study().state === 'ready'", timeout=60_000)
                     banner = page.inner_text("#study")
                     assert f"player {PLAYER}" in banner and f"game {k} of 2" in banner, banner
+                    if k == 2 and os.environ.get("CLICKSWARM_UPDATE_DOCS"):  # the README's
+                        page.screenshot(path=str(ROOT / "docs" / "study.png"))
                     page.click("#start")
                     made.append(play_one_game(page))
                     line = said.wait_for(rf"^game {k} of 2 \({config}\): .* (\d+) clicks -> ")
