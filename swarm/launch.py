@@ -11,7 +11,6 @@ the launcher (``PR_SET_PDEATHSIG``), so none is left behind even if it is killed
 from __future__ import annotations
 
 import argparse
-import contextlib
 import ctypes
 import dataclasses
 import json
@@ -220,31 +219,40 @@ def _play_command(args: argparse.Namespace) -> int:
                           args.max_sim_time, args.dt, args.session, args.router, args.record,
                           args.viewer, args.tracker, args.tracker_scale, args.operator,
                           args.port, args.mined, args.speed)
-    with contextlib.ExitStack() as stack:
-        from swarm import webviewer
+    if options.viewer == "web":
+        return _play_with_web_viewer(args, options)
+    return _play_and_print(args, options)
 
-        try:
-            viewer = None
-            if options.viewer == "web":
-                viewer = stack.enter_context(webviewer.serve())
-                print(f"clickswarm: web viewer at {viewer.url}", file=sys.stderr, flush=True)
-                options = dataclasses.replace(options, viewer=viewer.grpc_url)
-            summary = play(options, args.verbose)
-        except KeyboardInterrupt:
-            print("clickswarm play: interrupted; every process stopped", file=sys.stderr)
-            return 130
-        except (RuntimeError, TimeoutError) as exc:
-            print(f"clickswarm play: error: {exc}; every process stopped", file=sys.stderr)
-            return 1
-        print(format_summary(summary))
-        if args.json:
-            print(json.dumps(summary))
-        if viewer is not None:  # a lockstep game may be over before a browser is there
+
+def _play_and_print(args: argparse.Namespace, options: PlayOptions) -> int:
+    try:
+        summary = play(options, args.verbose)
+    except KeyboardInterrupt:
+        print("clickswarm play: interrupted; every process stopped", file=sys.stderr)
+        return 130
+    except (RuntimeError, TimeoutError) as exc:
+        print(f"clickswarm play: error: {exc}; every process stopped", file=sys.stderr)
+        return 1
+    print(format_summary(summary))
+    if args.json:
+        print(json.dumps(summary))
+    return 0
+
+
+def _play_with_web_viewer(args: argparse.Namespace, options: PlayOptions) -> int:
+    """Serve rerun's web viewer, stream the game to it, and keep serving until Ctrl-C:
+    a lockstep game is often over before a browser gets there."""
+    from swarm import webviewer
+
+    with webviewer.serve() as viewer:
+        print(f"clickswarm: web viewer at {viewer.url}", file=sys.stderr, flush=True)
+        status = _play_and_print(args, dataclasses.replace(options, viewer=viewer.grpc_url))
+        if status == 0:
             sys.stdout.flush()
             print(f"clickswarm: game over; the web viewer keeps it at {viewer.url} until "
                   "Ctrl-C", file=sys.stderr, flush=True)
             webviewer.hold(viewer)
-    return 0
+        return status
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
