@@ -51,12 +51,13 @@ def click(page, robot: str) -> None:
     page.mouse.click(xy["x"], xy["y"])
 
 
-def play_one_game(page, timeout_s: float = 60.0) -> int:
+def play_one_game(page, config: str, timeout_s: float = 60.0) -> int:
     """Pause the robot of the closest pair when the pair closes in; resume it when the
     pair is apart again. Returns the clicks made."""
-    page.wait_for_function("clickswarm.ready() && clickswarm.game.hello.robots.every("
-                           "id => clickswarm.game.states[id] && clickswarm.game.tick)",
-                           timeout=60_000)
+    page.wait_for_function(  # this game's, not the last one's robots
+        f"clickswarm.game.hello.config === '{config}' && !clickswarm.game.over && "
+        "clickswarm.ready() && clickswarm.game.tick && clickswarm.game.hello.robots.every("
+        "id => clickswarm.game.states[id])", timeout=60_000)
     clicks, paused, since, last_d = 0, None, 0.0, math.inf
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -103,7 +104,7 @@ def test_a_players_two_game_study(tmp_path: Path) -> None:
                     if k == 2 and os.environ.get("CLICKSWARM_UPDATE_DOCS"):  # the README's
                         page.screenshot(path=str(ROOT / "docs" / "study.png"))
                     page.click("#start")
-                    made.append(play_one_game(page))
+                    made.append(play_one_game(page, config))
                     line = said.wait_for(rf"^game {k} of 2 \({config}\): .* (\d+) clicks -> ")
                     assert int(line.group(1)) == made[-1]
                 report = Path(said.wait_for(r"^report: (\S+)$", timeout=120).group(1))
