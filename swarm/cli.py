@@ -21,6 +21,7 @@ COMMAND_MODULES = [
     "swarm.launch",
     "swarm.tools",
     "swarm_operator.cli",
+    "swarm_operator.study",
     "swarm.recorder",
     "swarm.bag",
     "miner.cli",
