@@ -51,8 +51,8 @@ def say(line: str) -> None:
 
 
 def play_training(out: Path, games: int) -> list[Path]:
-    """Record ``games`` games of A, C and D per persona; returns the recordings that hold
-    operator clicks (the miner refuses a recording without)."""
+    """Record ``games`` games of A, C and D per persona; returns the recordings (the miner
+    skips a game without operator clicks, with a warning)."""
     from swarm.launch import PlayOptions, play
 
     runs = [(p, c, s) for p in PERSONAS for c in TRAINING_CONFIGS for s in range(1, games + 1)]
@@ -70,10 +70,8 @@ def play_training(out: Path, games: int) -> list[Path]:
             continue
         clicks = sum(r["pauses_by"].get("operator", 0) for r in s["robots"].values())
         say(f"demo: training [{n:>2}/{len(runs)}] {persona} {config} seed {seed}: "
-            f"{s['collisions']} collisions, {clicks} operator pauses, {s['sim_time_s']} sim s"
-            + ("" if clicks else "; no clicks, left out of mining"))
-        if clicks:
-            files.append(rrd)
+            f"{s['collisions']} collisions, {clicks} operator pauses, {s['sim_time_s']} sim s")
+        files.append(rrd)
     return files
 
 

@@ -35,8 +35,9 @@ def run_mine(args: argparse.Namespace) -> int:
             print(f"mine: [{i}/{n}] {path}: {len(game.seq)} ticks, {len(game.clicks)} clicks",
                   file=sys.stderr, flush=True)
 
-    for m in mine_files(args.files, args.out, by_operator=args.by_operator, folds=args.folds,
-                        progress=progress):
+    mined = mine_files(args.files, args.out, by_operator=args.by_operator, folds=args.folds,
+                       progress=progress)
+    for m in mined:
         metrics, tr = m.doc["metrics"], m.doc["training"]
         cv = metrics["cross_validation"]
         print(f"{m.operator or 'all operators'}: {tr['instances']} instances, "
@@ -44,6 +45,8 @@ def run_mine(args: argparse.Namespace) -> int:
               f"{metrics['training']['correct_pct']:.2f} %, cross-validation "
               f"{cv['correct_pct']:.2f} % (kappa {cv['kappa']:.2f}); minimum action range "
               f"{metrics['min_action_range_cm']:.2f} cm -> {m.out}")
-    print(f"mined {len(args.files)} recording(s) in {time.perf_counter() - start:.1f} s",
-          file=sys.stderr)
+    skipped = len(mined[0].doc["skipped"])
+    print(f"mined {len(args.files) - skipped} recording(s)"
+          + (f", skipped {skipped} without operator clicks" if skipped else "")
+          + f" in {time.perf_counter() - start:.1f} s", file=sys.stderr)
     return 0

@@ -80,20 +80,23 @@ def write_jsonl(items: Iterable[tuple[str, Message]], path: str | Path) -> None:
 
 
 def load_game(path: Path) -> tuple[Game, Source]:
-    """One recording, checked: it must exist, read cleanly and hold operator clicks."""
+    """One recording, checked: it must exist and read cleanly (it may hold no clicks)."""
     if not path.exists():
         raise ValueError(f"recording {path}: no such file")
     if not path.is_file():
         raise ValueError(f"recording {path}: not a file")
     game = game_from_messages(read_recording(path), source=str(path))
-    if not game.clicks:
-        extra = f" ({game.fleet_commands} fleet-wide commands do not count)" \
-            if game.fleet_commands else ""
-        raise ValueError(f"recording {path}: no operator clicks (per-robot pause/resume/"
-                         f"toggle commands){extra}; nothing to mine")
     source = Source(path=str(path), sha256=sha256_file(path), ticks=len(game.seq),
                     clicks=len(game.clicks), fleet_commands=game.fleet_commands)
     return game, source
+
+
+def no_clicks(source: Source) -> str:
+    """Why a recording gives nothing to mine."""
+    extra = f" ({source.fleet_commands} fleet-wide commands do not count)" \
+        if source.fleet_commands else ""
+    return (f"recording {source.path}: no operator clicks (per-robot pause/resume/toggle "
+            f"commands){extra}")
 
 
 def operator_dir(name: str) -> str:
@@ -102,7 +105,9 @@ def operator_dir(name: str) -> str:
 
 
 def mine_games(games: Sequence[Game], sources: Sequence[Source], out: Path,
-               by_operator: bool = False, folds: int = FOLDS) -> list[Mined]:
+               by_operator: bool = False, folds: int = FOLDS,
+               skipped: Sequence[Source] = ()) -> list[Mined]:
+    """Mine games that hold clicks; ``skipped`` (recordings without) are listed in the report."""
     groups: list[str | None] = [None]
     if by_operator:
         groups = sorted({op for g in games for op in g.operators})  # type: ignore[assignment]
@@ -116,7 +121,7 @@ def mine_games(games: Sequence[Game], sources: Sequence[Source], out: Path,
         where = out / operator_dir(operator) if operator else out
         srcs = [s for s, g in zip(sources, games, strict=True)
                 if operator is None or operator in g.operators]
-        doc = write_outputs(where, result, ds, srcs, operator)
+        doc = write_outputs(where, result, ds, srcs, operator, skipped)
         mined.append(Mined(out=where, operator=operator, doc=doc))
     return mined
 
@@ -124,14 +129,29 @@ def mine_games(games: Sequence[Game], sources: Sequence[Source], out: Path,
 def mine_files(paths: Sequence[str | Path], out: Path, by_operator: bool = False,
                folds: int = FOLDS,
                progress: Callable[[int, int, Path, Game], None] | None = None) -> list[Mined]:
-    """Mine recordings into ``out`` (one policy, or one per operator under ``out/<operator>``)."""
+    """Mine recordings into ``out`` (one policy, or one per operator under ``out/<operator>``).
+
+    A recording without operator clicks (an ordinary game a player did not click in) is
+    skipped with a warning and listed in the report; only when none has a click is there
+    nothing to mine (ValueError)."""
     if not paths:
         raise ValueError("no recordings given; expected one or more FILE.rrd")
-    games, sources = [], []
+    games, sources, skipped = [], [], []
     for i, p in enumerate(paths):
         game, source = load_game(Path(p))
-        games.append(game)
-        sources.append(source)
+        if game.clicks:
+            games.append(game)
+            sources.append(source)
+        else:
+            skipped.append(source)
         if progress:
             progress(i + 1, len(paths), Path(p), game)
-    return mine_games(games, sources, out, by_operator=by_operator, folds=folds)
+    if not games:
+        if len(skipped) == 1:
+            raise ValueError(f"{no_clicks(skipped[0])}; nothing to mine")
+        raise ValueError(f"none of the {len(skipped)} recordings holds an operator click "
+                         f"({', '.join(s.path for s in skipped)}); nothing to mine")
+    for source in skipped:
+        log.warning("%s; skipped", no_clicks(source))
+    return mine_games(games, sources, out, by_operator=by_operator, folds=folds,
+                      skipped=skipped)

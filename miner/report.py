@@ -64,7 +64,7 @@ def tree_arrays(result: Result) -> dict:
 
 
 def policy_doc(result: Result, ds: Dataset, sources: Sequence[Source],
-               operator: str | None) -> dict:
+               operator: str | None, skipped: Sequence[Source] = ()) -> dict:
     import sklearn
 
     t = result.tree.tree_
@@ -83,6 +83,7 @@ def policy_doc(result: Result, ds: Dataset, sources: Sequence[Source],
                      "actions": int(ds.y.sum()), "clicks": ds.clicks,
                      "state_vectors": ds.candidates},
         "sources": [s.as_dict() for s in sources],
+        "skipped": [{**s.as_dict(), "reason": "no operator clicks"} for s in skipped],
         "libraries": {"python": platform.python_version(), "numpy": np.__version__,
                       "scikit-learn": sklearn.__version__},
         "metrics": {"training": result.training.as_dict(),
@@ -160,6 +161,9 @@ def report_md(doc: dict, result: Result, title: str) -> str:
         sha = (s["sha256"] or "-")[:12]
         lines.append(f"| {Path(s['path']).name} | {sha} | {s['ticks']} | {s['clicks']} | "
                      f"{s['fleet_commands_excluded']} |")
+    if doc.get("skipped"):
+        lines += ["", "Skipped, no operator clicks: " + ", ".join(
+            f"{Path(s['path']).name} ({s['ticks']} ticks)" for s in doc["skipped"]) + "."]
     lines += ["", "## Table 1: training and cross-validation", ""]
     lines += _table1(result.training, result.cross_validation, result.folds, result.nested)
     lines += [
@@ -211,11 +215,12 @@ def range_png(ds: Dataset, path: Path, title: str) -> None:
 
 
 def write_outputs(out: Path, result: Result, ds: Dataset, sources: Sequence[Source],
-                  operator: str | None) -> dict:
-    """Write the four outputs into ``out``; return the policy document."""
+                  operator: str | None, skipped: Sequence[Source] = ()) -> dict:
+    """Write the four outputs into ``out``; return the policy document. ``skipped``: the
+    recordings given that held no operator click."""
     out.mkdir(parents=True, exist_ok=True)
     title = operator or "all operators"
-    doc = policy_doc(result, ds, sources, operator)
+    doc = policy_doc(result, ds, sources, operator, skipped)
     (out / "policy.json").write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     (out / "report.md").write_text(report_md(doc, result, title), encoding="utf-8")
     (out / "train.arff").write_text(train_arff(ds), encoding="utf-8")

@@ -152,20 +152,57 @@ def test_cli_mines_one_policy_per_operator(tmp_path):
     assert "minimum action range" in proc.stdout
 
 
-def test_cli_reads_rrd_recordings(tmp_path):
+def write_rrd(stream, path: Path) -> Path:
+    """A message stream recorded to ``path`` by the recorder, without the bus."""
     from swarm import bus, messages, recorder
 
-    keys, path = bus.Keys(), tmp_path / "g.rrd"
+    keys = bus.Keys()
     rec = recorder.open_stream(str(path), None)
     r = recorder.Recorder(rec, keys, None)
-    for key, msg in game_stream("ranger", ticks=800, seed=1):
+    for key, msg in stream:
         r.handle("put", keys(key), messages.encode(msg))
     r.flush()
     rec.disconnect()
+    return path
+
+
+def test_cli_reads_rrd_recordings(tmp_path):
+    path = write_rrd(game_stream("ranger", ticks=800, seed=1), tmp_path / "g.rrd")
     proc = run_mine(path, "--out", tmp_path / "out")
     assert proc.returncode == 0, proc.stderr
     doc = json.loads((tmp_path / "out" / "policy.json").read_text())
     assert doc["sources"][0]["ticks"] == 800 and len(doc["sources"][0]["sha256"]) == 64
+
+
+def test_cli_skips_a_recording_without_clicks(tmp_path):
+    write_jsonl(game_stream("ranger", ticks=600, seed=1), tmp_path / "a.jsonl")
+    write_jsonl(game_stream("ranger", ticks=600, seed=2), tmp_path / "b.jsonl")
+    quiet = write_rrd(game_stream(None, ticks=300, seed=3), tmp_path / "C2.rrd")
+    proc = run_mine(tmp_path / "a.jsonl", quiet, tmp_path / "b.jsonl", "--out", tmp_path / "out")
+    assert proc.returncode == 0, proc.stderr
+    warnings = [ln for ln in proc.stderr.splitlines() if "WARNING" in ln]
+    assert warnings == [f"miner.mine: WARNING: recording {quiet}: no operator clicks (per-robot "
+                        "pause/resume/toggle commands); skipped"]
+    assert "mined 2 recording(s), skipped 1 without operator clicks" in proc.stderr
+    doc = json.loads((tmp_path / "out" / "policy.json").read_text())
+    assert [Path(s["path"]).name for s in doc["sources"]] == ["a.jsonl", "b.jsonl"]
+    assert [(s["path"], s["ticks"], s["clicks"]) for s in doc["skipped"]] == [(str(quiet), 300, 0)]
+    report = (tmp_path / "out" / "report.md").read_text()
+    assert "in 2 recording(s)" in report
+    assert "Skipped, no operator clicks: C2.rrd (300 ticks)." in report
+
+
+def test_nothing_to_mine_when_no_recording_has_a_click(tmp_path):
+    from miner.mine import mine_files
+
+    paths = [tmp_path / f"{name}.jsonl" for name in ("a", "b")]
+    for path in paths:
+        write_jsonl(game_stream(None, ticks=100, seed=1), path)
+    with pytest.raises(ValueError) as err:
+        mine_files(paths, tmp_path / "out")
+    assert str(err.value) == (f"none of the 2 recordings holds an operator click ({paths[0]}, "
+                              f"{paths[1]}); nothing to mine")
+    assert not (tmp_path / "out").exists()
 
 
 @pytest.mark.parametrize("case", ["no_clicks", "corrupt", "truncated", "garbage_rrd", "missing",
