@@ -68,14 +68,25 @@ _PER_TICK = (m.Tick, m.Pose, m.RobotState, m.TrackerStatus, m.OperatorStatus)
 
 # --- rerun logging: the only place that calls rerun --------------------------------------------
 
-def blueprint() -> Any:
-    """Arena from above (robots, paths, points), closest pair distance, event/command log."""
+VIEW_MARGIN_M = 0.15  # around the arena's outer walls in the 2D view
+
+
+def blueprint(arena: arena_mod.Arena | None = None) -> Any:
+    """Arena from above (robots, paths, points), closest pair distance, event/command log.
+
+    The 2D view's bounds are the whole arena (default: the default arena) with a margin;
+    rerun's own fit to the data cut off the right wall."""
     import rerun.blueprint as rrb
 
+    a = arena or arena_mod.load_arena()
+    (x0, y0), (x1, y1) = up(-VIEW_MARGIN_M, a.height_m + VIEW_MARGIN_M), \
+        up(a.width_m + VIEW_MARGIN_M, -VIEW_MARGIN_M)
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial2DView(name="arena", origin="/",
-                              contents=["/arena/**", "/robots/**"]),
+                              contents=["/arena/**", "/robots/**"],
+                              visual_bounds=rrb.VisualBounds2D(x_range=[x0, x1],
+                                                               y_range=[y0, y1])),
             rrb.Vertical(
                 rrb.TimeSeriesView(name="closest pair distance", origin="/metrics",
                                    contents=["/metrics/**"]),
@@ -121,13 +132,13 @@ class Tee:
         self.viewer.disconnect()
 
 
-def open_stream(out: str, viewer: str | None) -> Any:
+def open_stream(out: str, viewer: str | None, arena: arena_mod.Arena | None = None) -> Any:
     """A recording stream writing ``out`` (and a viewer: ``spawn`` or a gRPC URL)."""
     import rerun as rr
 
     recording_id = str(uuid.uuid4())
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
-    rec.save(out, default_blueprint=blueprint())
+    rec.save(out, default_blueprint=blueprint(arena))
     if viewer is None:
         return rec
     live = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
@@ -135,7 +146,7 @@ def open_stream(out: str, viewer: str | None) -> Any:
     if viewer == "spawn":
         live.spawn(connect=False)
         url = "rerun+http://127.0.0.1:9876/proxy"
-    live.connect_grpc(url, default_blueprint=blueprint())
+    live.connect_grpc(url, default_blueprint=blueprint(arena))
     return Tee(rec, live)
 
 
@@ -383,7 +394,7 @@ def main(options: bus.BusOptions, out: str, viewer: str | None, config: str | No
         inbox = bus.Inbox(session)
         inbox.subscribe(keys.all)
         inbox.subscribe(keys("alive/**"), kind="liveliness")
-        rec = open_stream(out, viewer)
+        rec = open_stream(out, viewer, game.arena if game else None)
         recorder = Recorder(rec, keys, game)
         token = session.liveliness().declare_token(keys.alive("recorder", "recorder"))
         log.info("recording session %s to %s", options.session, out)

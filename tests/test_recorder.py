@@ -257,3 +257,41 @@ def test_sigterm_finalizes_and_a_missing_viewer_does_not_block(router: str,
         stop_process(proc)
     assert rrd._complete_length(out) is None  # whole file, footer included
     assert [msg for _, msg in rrd.read_messages(out)] == ticks
+
+
+def arena_view_bounds(path: Path) -> dict[str, list[float]]:
+    """The 2D view's visual bounds, read back from the blueprint store of a .rrd."""
+    import rerun as rr
+
+    reader = rr.chunk.RrdReader(path)
+    (blueprint,) = reader.blueprints()
+    kinds, bounds = {}, {}
+    for chunk in reader.stream(store=blueprint):
+        batch = chunk.to_record_batch()
+        if "ViewBlueprint:class_identifier" in batch.schema.names:
+            kinds[chunk.entity_path] = batch.column("ViewBlueprint:class_identifier")[0][0]
+        if "VisualBounds2D:range" in batch.schema.names:
+            bounds[chunk.entity_path.rsplit("/", 1)[0]] = \
+                batch.column("VisualBounds2D:range").to_pylist()[0][0]
+    (view,) = [v for v, kind in kinds.items() if str(kind) == "2D"]
+    return bounds[view]
+
+
+def test_the_2d_view_shows_the_whole_arena(tmp_path: Path) -> None:
+    from swarm import recorder
+    from swarm.arena import load_game
+
+    game = load_game("A")
+    path = tmp_path / "bounds.rrd"
+    rec = recorder.open_stream(str(path), None, game.arena)
+    recorder.log_arena(rec, game)
+    rec.disconnect()
+    got = arena_view_bounds(path)
+    a = game.arena
+    assert (a.width_m, a.height_m) == (4.8, 3.2)
+    # drawn as (x, -y): every wall, with its thickness, and 5 cm more on each side
+    edge = a.wall_thickness_m / 2 + 0.05
+    assert got["x_range"][0] <= -edge and got["x_range"][1] >= a.width_m + edge, got
+    assert got["y_range"][0] <= -a.height_m - edge and got["y_range"][1] >= edge, got
+    # ... and not much more: the arena fills the view
+    assert got["x_range"][1] - got["x_range"][0] < a.width_m + 0.5, got
