@@ -143,8 +143,8 @@ def open_stream(out: str, viewer: str | None, arena: arena_mod.Arena | None = No
         return rec
     live = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
     url = viewer
-    if viewer == "spawn":
-        live.spawn(connect=False)
+    if viewer == "spawn":  # the binary itself, which outlives the recorder on purpose
+        rr.spawn(connect=False, executable_path=rerun_command()[0], recording=live)
         url = "rerun+http://127.0.0.1:9876/proxy"
     live.connect_grpc(url, default_blueprint=blueprint(arena))
     return Tee(rec, live)
@@ -493,10 +493,23 @@ def summary(path: str) -> str:
     return "\n".join(lines)
 
 
+def rerun_command() -> list[str]:
+    """The rerun binary itself. The ``rerun`` console script is a Python wrapper that runs
+    the binary as its child, so stopping the wrapper by its pid orphans the viewer."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("rerun_cli")
+    if spec is not None and spec.origin is not None:
+        binary = FilePath(spec.origin).parent / "rerun"
+        if binary.is_file():
+            return [str(binary)]
+    exe = shutil.which("rerun")
+    return [exe] if exe else [sys.executable, "-m", "rerun"]
+
+
 def replay_command(path: str) -> list[str]:
     """The command that opens the rerun viewer on ``path``."""
-    exe = shutil.which("rerun")
-    return [exe, path] if exe else [sys.executable, "-m", "rerun", path]
+    return [*rerun_command(), path]
 
 
 def _inspect(args: argparse.Namespace) -> int:

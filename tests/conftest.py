@@ -1,7 +1,9 @@
-"""Shared fixtures: free loopback ports and a router process per test."""
+"""Shared fixtures: free loopback ports, a router process per test, and a check that the
+suite leaves no process behind."""
 
 from __future__ import annotations
 
+import ctypes
 import os
 import signal
 import subprocess
@@ -9,6 +11,7 @@ import sys
 import threading
 import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
@@ -29,6 +32,74 @@ def clickswarm(*args: str, **kwargs) -> subprocess.Popen:
     """Start ``clickswarm ARGS`` as a child process (python -m swarm.cli)."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     return subprocess.Popen([sys.executable, "-m", "swarm.cli", *args], env=env, **kwargs)
+
+
+PR_SET_CHILD_SUBREAPER = 36
+# the stdlib's helper of multiprocessing's spawn start method: it lives as long as pytest
+KEPT_HELPERS = ("multiprocessing.resource_tracker",)
+
+
+def processes() -> dict[int, tuple[int, int, str]]:
+    """Every process on the host: pid -> (parent pid, process group, state), from /proc."""
+    out = {}
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except (FileNotFoundError, ProcessLookupError, IndexError):
+                continue
+            out[int(entry.name)] = (int(fields[1]), int(fields[2]), fields[0])
+    return out
+
+
+def command_line(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode().strip()
+    except OSError:
+        return "?"
+
+
+def leftovers(root: int, before: set[int]) -> dict[int, str]:
+    """Live processes the suite started and did not stop: descendants of ``root`` (orphans
+    stay its descendants, as it is a child subreaper) and new members of their process
+    groups; not zombies, not what was there at the start. pid -> command line."""
+    procs = processes()
+    found, todo = set(), [root]
+    while todo:
+        parent = todo.pop()
+        kids = [pid for pid, (ppid, _, _) in procs.items() if ppid == parent]
+        found.update(kids)
+        todo.extend(kids)
+    groups = {procs[pid][1] for pid in found | {root} if pid in procs}
+    found |= {pid for pid, (_, pgid, _) in procs.items() if pgid in groups}
+    alive = {pid: command_line(pid) for pid in found - before - {root}
+             if procs[pid][2] != "Z"}
+    return {pid: cmd for pid, cmd in alive.items() if not any(h in cmd for h in KEPT_HELPERS)}
+
+
+@pytest.fixture(scope="session", autouse=True)
+def no_process_left_behind() -> Iterator[None]:
+    """Fails the run, naming them, if processes the suite started outlive it (e.g. a
+    ``rerun`` binary whose wrapper script was stopped); then kills them."""
+    try:  # orphans of the suite's processes are reparented to pytest, not to init
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_CHILD_SUBREAPER, 1)
+    except OSError:
+        pass
+    root = os.getpid()
+    before = set(processes())
+    yield
+    deadline = time.monotonic() + 5.0
+    left = leftovers(root, before)
+    while left and time.monotonic() < deadline:
+        time.sleep(0.1)
+        left = leftovers(root, before)
+    for pid in left:
+        try:
+            os.kill(pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+    assert not left, "processes started by the suite are still alive: " + "; ".join(
+        f"pid {pid}: {cmd}" for pid, cmd in sorted(left.items()))
 
 
 @pytest.fixture

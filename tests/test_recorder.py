@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -110,10 +109,10 @@ def test_round_trip_every_message_type(router: str, tmp_path: Path) -> None:
     assert changes == [("agent", "r9", True), ("agent", "r9", False)]
     assert ("recorder", "recorder", True) in [(a.role, a.ident, a.alive) for a in alive]
 
-    rerun_cli = shutil.which("rerun") or ""
-    cmd = [rerun_cli] if rerun_cli else [sys.executable, "-m", "rerun"]
-    stats = subprocess.run([*cmd, "rrd", "stats", str(out)], capture_output=True, text=True,
-                           timeout=60)
+    from swarm.recorder import rerun_command
+
+    stats = subprocess.run([*rerun_command(), "rrd", "stats", str(out)], capture_output=True,
+                           text=True, timeout=60)
     assert stats.returncode == 0, stats.stderr
     assert "chunk" in (stats.stdout + stats.stderr).lower()
 

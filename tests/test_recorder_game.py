@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 import sys
 import time
@@ -62,11 +61,11 @@ def test_record_a_lockstep_game(router: str, tmp_path: Path) -> None:
 def test_play_streams_the_session_to_a_live_viewer(tmp_path: Path) -> None:
     """``play --record F --viewer URL``: a rerun server (headless, saving what it gets
     instead of showing it) receives every message that the file has."""
-    rerun_cli = shutil.which("rerun")
-    cmd = [rerun_cli] if rerun_cli else [sys.executable, "-m", "rerun"]
+    from swarm.recorder import rerun_command
+
     port = free_port()
     live, out = tmp_path / "live.rrd", tmp_path / "file.rrd"
-    viewer = subprocess.Popen([*cmd, "--bind", "127.0.0.1", "--port", str(port),
+    viewer = subprocess.Popen([*rerun_command(), "--bind", "127.0.0.1", "--port", str(port),
                                "--save", str(live)],
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     try:
