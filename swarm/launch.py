@@ -1,10 +1,13 @@
 """``clickswarm play``: start a whole game as separate processes, like ``ros2 launch``.
 
-It starts a router on a free loopback port, the world, one agent process per
-robot (and, on request, the tracker, an operator and the recorder), each with
-the ``spawn`` start method, logs one line per process it starts, waits for the
-world to end the game, prints the summary and stops every child by its pid: on
-the game's end, on Ctrl-C, and when any child crashes. Children also die with
+It checks every flag first (:func:`check`: a child's own checks would only fail
+after processes started), starts a router on a free loopback port and prints
+where it is and how to listen in, then the world, one agent process per robot
+(and, on request, the tracker, an operator and the recorder), each with the
+``spawn`` start method, logs one line per process it starts (the console's URL
+once it serves the page), waits for the world to end the game, prints the
+summary and stops every child by its pid: on the game's end, on Ctrl-C, and
+when any child crashes, saying what the child said last. Children also die with
 the launcher (``PR_SET_PDEATHSIG``), so none is left behind even if it is killed.
 """
 
@@ -15,11 +18,14 @@ import ctypes
 import json
 import logging
 import multiprocessing as mp
+import re
 import signal
 import socket
 import sys
 import tempfile
 import time
+import traceback
+import urllib.request
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -38,6 +44,24 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
+def port_free(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+        return True
+
+
+def http_ok(url: str) -> bool:
+    """A GET of ``url`` answers 200."""
+    try:
+        with urllib.request.urlopen(url, timeout=1.0) as reply:
+            return bool(reply.status == 200)
+    except OSError:
+        return False
+
+
 def wait_port(port: int, timeout_s: float = 15.0) -> None:
     deadline = time.monotonic() + timeout_s
     while time.monotonic() < deadline:
@@ -48,38 +72,82 @@ def wait_port(port: int, timeout_s: float = 15.0) -> None:
     raise TimeoutError(f"the router did not listen on 127.0.0.1:{port} within {timeout_s} s")
 
 
-def _child(argv: list[str]) -> None:
-    """Entry point of every child: die with the parent, then run the CLI."""
+class _LastLine:
+    """The child's stderr, remembering its last non-blank line."""
+
+    def __init__(self, stream: Any) -> None:
+        self.stream, self.last = stream, ""
+
+    def write(self, text: str) -> int:
+        lines = [ln for ln in text.splitlines() if ln.strip()]
+        if lines:
+            self.last = lines[-1]
+        return int(self.stream.write(text))
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.stream, name)
+
+
+def _child(argv: list[str], last_line: str | None = None) -> None:
+    """Entry point of every child: die with the parent, then run the CLI; on an error exit,
+    leave the last line it wrote to stderr in the file ``last_line`` for the launcher."""
     try:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
     except OSError:
         pass
     from swarm import cli
 
-    sys.exit(cli.main(argv))
+    err = _LastLine(sys.stderr)
+    sys.stderr = err  # type: ignore[assignment]
+    code: int | str | None = 1
+    try:
+        code = cli.main(argv)
+    except SystemExit as exc:  # argparse's usage errors
+        code = exc.code
+    except BaseException:
+        traceback.print_exc()
+    finally:
+        if code not in (0, None) and last_line:
+            Path(last_line).write_text(err.last)
+    sys.exit(code)
+
+
+ERROR_PREFIX = re.compile(r"^clickswarm [\w-]+: error: ")
 
 
 @dataclass
 class Children:
-    """The processes of one game, started with ``spawn`` and stopped by pid."""
+    """The processes of one game, started with ``spawn`` and stopped by pid; each leaves its
+    last stderr line in ``folder`` (if given) when it exits with an error."""
 
+    folder: Path | None = None
     procs: list[tuple[str, str, Any]] = field(default_factory=list)
 
     def start(self, role: str, ident: str, argv: list[str]) -> Any:
-        proc = mp.get_context("spawn").Process(target=_child, args=(argv,),
-                                               name=f"{role}-{ident}", daemon=False)
+        proc = mp.get_context("spawn").Process(
+            target=_child, args=(argv, self._last_line(role, ident)), name=f"{role}-{ident}",
+            daemon=False)
         proc.start()
         self.procs.append((role, ident, proc))
         print(f"clickswarm: started {role} {ident} pid {proc.pid}", file=sys.stderr, flush=True)
         return proc
 
-    def crashed(self) -> tuple[str, str, int] | None:
-        """A child the game cannot go on without (not an agent: a lost robot is
-        the world's business) that has exited with an error."""
+    def crashed(self) -> str | None:
+        """What happened to a child the game cannot go on without that has exited with an
+        error: not an agent (a lost robot is the world's business), unless it stopped on
+        bad input (status 2), before it could join."""
         for role, ident, proc in self.procs:
-            if role != "agent" and proc.exitcode not in (None, 0):
-                return role, ident, proc.exitcode
+            code = proc.exitcode
+            if code not in (None, 0) and (role != "agent" or code == 2):
+                name = role if ident == role else f"{role} {ident}"
+                last = self._last_line(role, ident)
+                said = ERROR_PREFIX.sub("", Path(last).read_text().strip()) \
+                    if last and Path(last).exists() else ""
+                return f"{name} exited with status {code}" + (f": {said}" if said else "")
         return None
+
+    def _last_line(self, role: str, ident: str) -> str | None:
+        return str(self.folder / f"{role}-{ident}.err") if self.folder else None
 
     def stop(self, timeout_s: float = 3.0) -> None:
         routers = [p for p in self.procs if p[0] == "router"]
@@ -116,21 +184,60 @@ class PlayOptions:
     speed: float = 1.0  # realtime: sim seconds per wall second
 
 
-def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
-    """Run one game; return its summary (with each robot's pid)."""
+def check(o: PlayOptions) -> dict[str, str]:
+    """Every flag a child would check, checked before any process starts; returns the team's
+    policies. ValueError names what is wrong."""
+    from swarm.world import WorldOptions
+
     game = load_game(o.config, o.robots)
     ids = [r.id for r in game.robots]
     team = policies.parse_team(o.policy, ids)
-    if o.operator not in (None, "web") and not o.operator.startswith("scripted:"):
-        raise ValueError(f"--operator {o.operator}: expected web or scripted:PERSONA")
-    if o.viewer and not o.record:
+    WorldOptions(o.config, o.robots, o.mode, o.dt_s, o.max_sim_time_s, o.seed, speed=o.speed)
+    if o.operator == "web":
+        if not 0 < o.port < 65536:
+            raise ValueError(f"--port {o.port}: expected 1-65535")
+        if not port_free(o.port):
+            raise ValueError(f"--port {o.port}: 127.0.0.1:{o.port} is in use")
+        if o.mined:
+            policies.make(f"mined:{o.mined}")
+    elif o.operator is not None:
+        from swarm_operator.personas import PERSONAS
+
+        persona = o.operator.removeprefix("scripted:")
+        if not o.operator.startswith("scripted:") or persona not in PERSONAS:
+            raise ValueError(f"--operator {o.operator}: expected web or one of "
+                             f"{', '.join(f'scripted:{p}' for p in PERSONAS)}")
+    if o.tracker:
+        from tracker.node import check_scale
+        from tracker.sources import parse_source
+
+        parse_source(o.tracker, "--tracker")
+        check_scale(o.tracker_scale, "--tracker-scale")
+    if o.record:
+        from swarm.recorder import check_output
+
+        check_output(o.record, o.viewer, "--record")
+    elif o.viewer:
         raise ValueError("--viewer goes with --record FILE.rrd")
+    return team
+
+
+def listen_in(endpoint: str, session: str) -> str:
+    """The line that says where the game's bus is and how to listen in from another shell."""
+    flags = f"--connect {endpoint}" + ("" if session == "default" else f" --session {session}")
+    return (f"clickswarm: bus {endpoint} session {session} (listen in: clickswarm echo "
+            f"'robot/*/state' {flags})")
+
+
+def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
+    """Run one game; return its summary (with each robot's pid)."""
+    team = check(o)
     common = ["--session", o.session]
     flags = ["-v"] * verbose
-    children = Children()
     previous = signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
-    try:
-        with tempfile.TemporaryDirectory(prefix="clickswarm-") as tmp:
+    with tempfile.TemporaryDirectory(prefix="clickswarm-") as tmp:
+        children = Children(Path(tmp))
+        try:
             summary_file = Path(tmp) / "summary.json"
             if o.router is None:
                 port = free_port()
@@ -140,6 +247,7 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
                 wait_port(port)
             else:
                 endpoint = o.router
+            print(listen_in(endpoint, o.session), file=sys.stderr, flush=True)
             connect = ["--connect", endpoint, *common]
             game_args = ["--config", o.config] + (["--robots", str(o.robots)] if o.robots else [])
             wait_for = []
@@ -157,8 +265,6 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
                 children.start("operator", "web", [
                     *flags, "operator", "--port", str(o.port), *game_args,
                     *(["--mined", o.mined] if o.mined else []), *connect])
-                print(f"clickswarm: console at http://127.0.0.1:{o.port}/", file=sys.stderr,
-                      flush=True)
             elif o.operator is not None:
                 persona = o.operator.removeprefix("scripted:")
                 wait_for.append(f"operator:scripted-{persona}")
@@ -172,24 +278,41 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
                 *(f"--wait-for={w}" for w in wait_for)])
             pids = {}
             pose_source = ["--pose-source", "tracker"] if o.tracker else []
-            for robot in ids:
+            for robot in team:
                 pids[robot] = children.start("agent", robot, [
                     *flags, "agent", "--id", robot, *game_args, "--policy", team[robot],
                     "--seed", str(o.seed), *pose_source, *connect]).pid
+            if o.operator == "web":
+                url = f"http://127.0.0.1:{o.port}/"
+                wait_until(lambda: http_ok(url), children, f"the console at {url}")
+                print(f"clickswarm: console at {url}", file=sys.stderr, flush=True)
             while world.exitcode is None:
                 crash = children.crashed()
                 if crash is not None:
-                    raise RuntimeError(f"{crash[0]} {crash[1]} exited with status {crash[2]}")
+                    raise RuntimeError(crash)
                 world.join(0.05)
             if world.exitcode != 0 or not summary_file.exists():
-                raise RuntimeError(f"world exited with status {world.exitcode}")
+                raise RuntimeError(children.crashed() or
+                                   f"world exited with status {world.exitcode}")
             summary = json.loads(summary_file.read_text())
-    finally:
-        children.stop()
-        signal.signal(signal.SIGTERM, previous)
+        finally:
+            children.stop()
+            signal.signal(signal.SIGTERM, previous)
     for robot, pid in pids.items():
         summary["robots"][robot] = {"pid": pid, **summary["robots"][robot]}
     return summary
+
+
+def wait_until(ready: Any, children: Children, what: str, timeout_s: float = 30.0) -> None:
+    """Poll ``ready()`` until it holds; a crashed child or the time-out is a RuntimeError."""
+    deadline = time.monotonic() + timeout_s
+    while not ready():
+        crash = children.crashed()
+        if crash is not None:
+            raise RuntimeError(crash)
+        if time.monotonic() > deadline:
+            raise RuntimeError(f"{what} did not answer within {timeout_s:.0f} s")
+        time.sleep(0.05)
 
 
 def format_summary(s: dict[str, Any]) -> str:

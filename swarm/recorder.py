@@ -377,17 +377,22 @@ def closest_pair(poses: dict[str, tuple[float, float]]) -> float:
     return float(d.min())
 
 
-def main(options: bus.BusOptions, out: str, viewer: str | None, config: str | None,
-         stop: threading.Event | None = None) -> int:
-    stop = bus.stop_on_signals(stop)
+def check_output(out: str, viewer: str | None, flag: str = "--out") -> None:
+    """The recording's file name and viewer, checked (``play`` checks them up front)."""
     target = FilePath(out)
     if target.suffix != ".rrd":
-        raise ValueError(f"--out {out}: expected a .rrd file name")
+        raise ValueError(f"{flag} {out}: expected a .rrd file name")
     if not target.parent.is_dir():
-        raise ValueError(f"--out {out}: directory {target.parent} does not exist")
+        raise ValueError(f"{flag} {out}: directory {target.parent} does not exist")
     if viewer not in (None, "spawn") and "://" not in viewer:
         raise ValueError(f"--viewer {viewer}: expected 'spawn' or a URL like "
                          "rerun+http://127.0.0.1:9876/proxy")
+
+
+def main(options: bus.BusOptions, out: str, viewer: str | None, config: str | None,
+         stop: threading.Event | None = None) -> int:
+    stop = bus.stop_on_signals(stop)
+    check_output(out, viewer)
     game = arena_mod.load_game(config) if config else None
     keys = bus.Keys(options.session)
     with bus.open_session(options) as session:

@@ -273,13 +273,19 @@ class World:
     def mission_complete(self) -> bool:
         return set(self.points) <= self.visited()
 
-    def run(self) -> dict[str, Any]:
+    def run(self) -> dict[str, Any] | None:
+        """Play the game; its summary, or None when stopped before it started."""
         o = self.options
         expected = len(self.robots)
+        started_wait = time.monotonic()
         if not self.pump(lambda: len(self.live()) == expected and
                          all(w in self.alive_others for w in o.wait_for), STARTUP_TIMEOUT_S):
             missing = [r for r in self.robots if r not in self.live()] + \
                 [w for w in o.wait_for if w not in self.alive_others]
+            if self.stop.is_set():  # stopped, not timed out: no game, nothing to report
+                log.info("stopped after %.1f s, before the game started (waiting for %s)",
+                         time.monotonic() - started_wait, ", ".join(missing))
+                return None
             raise TimeoutError(f"waited {STARTUP_TIMEOUT_S:.0f} s for {', '.join(missing)} "
                                f"to join the game")
         self.allocate()
@@ -371,10 +377,13 @@ def main(options: WorldOptions, bus_options: bus.BusOptions,
         inbox.subscribe(keys("alive/**"), kind="liveliness")
         token = session.liveliness().declare_token(keys.alive("world", "world"))
         summary = world.run()
-        if options.summary:
-            FilePath(options.summary).write_text(json.dumps(summary) + "\n")
-        time.sleep(0.2)  # let game_end reach everyone before the session closes
+        if summary is not None:
+            if options.summary:
+                FilePath(options.summary).write_text(json.dumps(summary) + "\n")
+            time.sleep(0.2)  # let game_end reach everyone before the session closes
         token.undeclare()
+    if summary is None:
+        return 130  # stopped by a signal before the game started
     if world.drops.total:
         log.warning("world dropped %d malformed messages: %s", world.drops.total,
                     dict(world.drops.by_key))

@@ -126,15 +126,15 @@ def _same_but_drops(dirty, clean):
 
 
 def _realtime_play(act) -> tuple[subprocess.Popen, dict[str, int], str]:
-    """Start a realtime ``clickswarm play``, read the five 'started' lines, let it run
-    a second, then ``act(proc, pids)``; returns the process, the pids and its stderr."""
+    """Start a realtime ``clickswarm play``, read up to its five 'started' lines, let it
+    run a second, then ``act(proc, pids)``; returns the process, the pids and its stderr."""
     proc = subprocess.Popen([sys.executable, "-m", "swarm.cli", "play", "--config", "A",
                              "--mode", "realtime", "--max-sim-time", "60"],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     lines: list[str] = []
     try:
         deadline = time.monotonic() + 30
-        while time.monotonic() < deadline and len(lines) < 5:
+        while time.monotonic() < deadline and sum("started" in ln for ln in lines) < 5:
             lines.append(proc.stderr.readline())
         pids = {f"{m[1]} {m[2]}": int(m[3]) for m in
                 re.finditer(r"clickswarm: started (\w+) (\S+) pid (\d+)", "".join(lines))}
@@ -168,6 +168,8 @@ def test_world_crash_stops_every_process():
     (["--policy", "bogus"], "unknown"),
     (["--policy", "r9=fixed"], "not ROBOT=POLICY"),
     (["--robots", "0"], "expected at least 1"),
+    (["--dt", "-1"], "--dt -1.0: expected 0 < dt <= 1 s"),               # checked by play,
+    (["--operator", "scripted:nobody"], "--operator scripted:nobody"),  # before any process
 ])
 def test_bad_arguments_one_line_exit_2(argv, message):
     r = subprocess.run([sys.executable, "-m", "swarm.cli", "play", *argv],

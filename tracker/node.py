@@ -43,8 +43,12 @@ class TrackerOptions:
     scale: float = 1.0              # image scale (e.g. 0.5 for fast games)
 
     def __post_init__(self) -> None:
-        if not 0.2 <= self.scale <= 1.0:
-            raise ValueError(f"--scale {self.scale}: expected 0.2..1")
+        check_scale(self.scale)
+
+
+def check_scale(scale: float, flag: str = "--scale") -> None:
+    if not 0.2 <= scale <= 1.0:
+        raise ValueError(f"{flag} {scale}: expected 0.2..1")
 
 
 def world_grid(spec: str | None, grid: Grid) -> Grid:

@@ -85,29 +85,38 @@ def video_paths(grid: Grid, pattern: str) -> list[str]:
     return [pattern]
 
 
+def parse_source(spec: str, flag: str = "--source") -> tuple[str, str]:
+    """``(kind, argument)`` of a source spec, its syntax checked (``clickswarm play`` checks
+    it before starting the tracker)."""
+    kind, _, arg = spec.partition(":")
+    if kind == "device" and arg:
+        try:
+            [int(v) for v in arg.split(",")]
+        except ValueError:
+            raise ValueError(f"{flag} {spec}: expected device:N or device:N,N,...") from None
+    elif not (kind == "synthetic" and not arg or kind == "video" and arg):
+        raise ValueError(f"{flag} {spec!r}: expected synthetic, video:PATH or device:N")
+    return kind, arg
+
+
 def open_source(spec: str, grid: Grid, renderer: Renderer | None) -> FrameSource:
     """A source from ``synthetic``, ``video:PATH`` or ``device:N[,N...]``."""
-    kind, _, arg = spec.partition(":")
-    if kind == "synthetic" and not arg:
+    kind, arg = parse_source(spec)
+    if kind == "synthetic":
         if renderer is None:
             raise ValueError("--source synthetic: no renderer")
         return SyntheticSource(renderer)
-    if kind == "video" and arg:
+    if kind == "video":
         paths = video_paths(grid, arg)
         for p in paths:
             if not Path(p).is_file():
                 raise ValueError(f"--source video:{arg}: no such file {p}")
         return CaptureSource(grid, paths, spec)
-    if kind == "device" and arg:
-        try:
-            indices = [int(v) for v in arg.split(",")]
-        except ValueError:
-            raise ValueError(f"--source {spec}: expected device:N or device:N,N,...") from None
-        if len(indices) != len(grid.cameras):
-            raise ValueError(f"--source {spec}: {len(indices)} devices for "
-                             f"{len(grid.cameras)} cameras in the grid")
-        return CaptureSource(grid, indices, spec)
-    raise ValueError(f"--source {spec!r}: expected synthetic, video:PATH or device:N")
+    indices = [int(v) for v in arg.split(",")]
+    if len(indices) != len(grid.cameras):
+        raise ValueError(f"--source {spec}: {len(indices)} devices for "
+                         f"{len(grid.cameras)} cameras in the grid")
+    return CaptureSource(grid, indices, spec)
 
 
 def write_videos(pattern: str, grid: Grid, frame_sets: Sequence[Sequence[np.ndarray]],

@@ -1,0 +1,158 @@
+"""``clickswarm play``'s own lines and checks: the bus it started and how to listen in, the
+console URL once it is served, flags checked before any process starts, and what a child
+that stopped said."""
+
+from __future__ import annotations
+
+import json
+import queue
+import re
+import shlex
+import signal
+import subprocess
+import sys
+import threading
+import time
+import urllib.request
+from collections.abc import Iterator
+
+import pytest
+from conftest import free_port, stop_process
+
+from swarm.launch import PlayOptions, check
+
+CLI = [sys.executable, "-m", "swarm.cli"]
+
+
+class Lines:
+    """A process's stderr, line by line, read on a thread so waiting for a line is bounded."""
+
+    def __init__(self, proc: subprocess.Popen) -> None:
+        self.queue: queue.Queue[str] = queue.Queue()
+        self.seen: list[str] = []
+        threading.Thread(target=lambda: [self.queue.put(ln) for ln in proc.stderr],
+                         daemon=True).start()
+
+    def wait_for(self, pattern: str, timeout_s: float = 60.0) -> re.Match:
+        """The first line so far or to come that matches."""
+        for line in self.seen:
+            if found := re.search(pattern, line):
+                return found
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            try:
+                line = self.queue.get(timeout=max(0.0, deadline - time.monotonic()))
+            except queue.Empty:
+                break
+            self.seen.append(line)
+            found = re.search(pattern, line)
+            if found:
+                return found
+        raise AssertionError(f"no line matching {pattern!r} in {timeout_s} s: {self.seen}")
+
+
+@pytest.fixture(scope="module")
+def realtime_play() -> Iterator[tuple[subprocess.Popen, Lines, int]]:
+    """A realtime game with the web console, in session 'listen'; stopped with Ctrl-C."""
+    port = free_port()
+    proc = subprocess.Popen([*CLI, "play", "--config", "intersect", "--mode", "realtime",
+                             "--max-sim-time", "120", "--operator", "web", "--port", str(port),
+                             "--session", "listen"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        yield proc, Lines(proc), port
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) in (0, 130)  # (the game may have ended by now)
+    finally:
+        stop_process(proc)
+
+
+def test_the_console_url_comes_once_the_page_is_served(realtime_play):
+    _, lines, port = realtime_play
+    url = lines.wait_for(r"^clickswarm: console at (\S+)$")[1]
+    assert url == f"http://127.0.0.1:{port}/"
+    with urllib.request.urlopen(url, timeout=5) as reply:  # at once: no retry
+        assert reply.status == 200 and b"<html" in reply.read().lower()
+
+
+def test_the_bus_line_says_how_to_listen_in(realtime_play):
+    _, lines, _ = realtime_play
+    found = lines.wait_for(r"^clickswarm: bus (tcp/127\.0\.0\.1:\d+) session listen "
+                           r"\(listen in: (clickswarm echo .*)\)$")
+    endpoint, command = found[1], shlex.split(found[2])
+    assert command == ["clickswarm", "echo", "robot/*/state", "--connect", endpoint,
+                       "--session", "listen"]
+    echo = subprocess.run([*CLI, *command[1:], "--json", "--count", "6", "--duration", "30"],
+                          capture_output=True, text=True, timeout=60)
+    assert echo.returncode == 0, echo.stderr
+    states = [json.loads(line) for line in echo.stdout.splitlines()]
+    assert len(states) == 6 and {s["type"] for s in states} == {"RobotState"}
+    assert {s["robot"] for s in states} == {"r1", "r2"}
+    listed = subprocess.run([*CLI, "list", *command[3:], "--duration", "1", "--json"],
+                            capture_output=True, text=True, timeout=60)
+    assert listed.returncode == 0, listed.stderr
+    bus = json.loads(listed.stdout)
+    assert {"alive/world/world", "alive/agent/r1", "alive/agent/r2",
+            "alive/operator/web"} <= set(bus["alive"])
+    assert bus["traffic"]["clock"] > 0
+
+
+@pytest.mark.parametrize("flags, says", [
+    ({"dt_s": -1.0}, "--dt -1.0: expected 0 < dt <= 1 s"),
+    ({"speed": 0.0}, "--speed 0.0: expected 0 < speed <= 100"),
+    ({"max_sim_time_s": -5.0}, "--max-sim-time -5.0: expected > 0"),
+    ({"operator": "scripted:nobody"}, "--operator scripted:nobody: expected web or one of "
+                                      "scripted:ranger, scripted:header"),
+    ({"tracker": "camera:1"}, "--tracker 'camera:1': expected synthetic, video:PATH or device:N"),
+    ({"tracker": "device:one"}, "--tracker device:one: expected device:N or device:N,N,..."),
+    ({"tracker": "synthetic", "tracker_scale": 3.0}, "--tracker-scale 3.0: expected 0.2..1"),
+    ({"policy": "r1=psychic"}, "policy 'psychic': unknown"),
+    ({"record": "game.txt"}, "--record game.txt: expected a .rrd file name"),
+    ({"operator": "web", "port": 70000}, "--port 70000: expected 1-65535"),
+])
+def test_flags_only_a_child_checked_are_checked_first(flags, says):
+    with pytest.raises(ValueError) as err:
+        check(PlayOptions(config="intersect", **flags))
+    assert str(err.value).startswith(says)
+
+
+def test_a_console_port_in_use_is_refused_first():
+    import socket
+
+    with socket.socket() as taken:
+        taken.bind(("127.0.0.1", 0))
+        taken.listen()
+        port = taken.getsockname()[1]
+        with pytest.raises(ValueError, match=f"--port {port}: 127.0.0.1:{port} is in use"):
+            check(PlayOptions(config="intersect", operator="web", port=port))
+
+
+def test_a_stopped_tracker_says_what_happened_not_a_time_out():
+    start = time.monotonic()
+    done = subprocess.run([*CLI, "play", "--config", "intersect", "--tracker", "device:99"],
+                          capture_output=True, text=True, timeout=60)
+    took = time.monotonic() - start
+    assert done.returncode == 1
+    assert done.stderr.strip().splitlines()[-1] == (
+        "clickswarm play: error: tracker exited with status 2: --source device:99: 1 devices "
+        "for 6 cameras in the grid; every process stopped")
+    assert "waited" not in done.stderr and "Traceback" not in done.stderr
+    assert took < 45  # the world's start-up time-out is 60 s
+
+
+def test_a_world_stopped_while_waiting_reports_no_time_out(caplog):
+    from swarm import bus
+    from swarm.arena import load_game
+    from swarm.world import World, WorldOptions
+
+    class Quiet:
+        def get(self, timeout):
+            time.sleep(min(timeout or 0.0, 0.01))
+
+    options = WorldOptions(config="intersect", wait_for=("tracker",))
+    world = World(options, load_game("intersect"), bus.Keys(), lambda k, m: None, Quiet())
+    threading.Timer(0.3, world.stop.set).start()  # as SIGTERM from the launcher does
+    start = time.monotonic()
+    assert world.run() is None
+    assert time.monotonic() - start < 5
+    assert "waited" not in caplog.text
