@@ -26,7 +26,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from deploy.experiment import Condition, ExperimentResult, progress_to_stderr, run_experiment
+from deploy.experiment import Condition, ExperimentResult, run_experiment
+from swarm.progress import Progress
 
 log = logging.getLogger(__name__)
 
@@ -57,21 +58,22 @@ def play_training(out: Path, games: int) -> list[Path]:
 
     runs = [(p, c, s) for p in PERSONAS for c in TRAINING_CONFIGS for s in range(1, games + 1)]
     files = []
-    for n, (persona, config, seed) in enumerate(runs, 1):
-        rrd = out / f"{persona}_{config}_{seed}.rrd"
-        rrd.parent.mkdir(parents=True, exist_ok=True)
-        try:
-            with contextlib.redirect_stderr(io.StringIO()):
-                s = play(PlayOptions(config=config, policy="none", seed=seed, mode="lockstep",
-                                     record=str(rrd), operator=f"scripted:{persona}"))
-        except (RuntimeError, TimeoutError) as exc:
-            say(f"demo: training [{n:>2}/{len(runs)}] {persona} {config} seed {seed}: "
-                f"failed ({exc}); left out")
-            continue
-        clicks = sum(r["pauses_by"].get("operator", 0) for r in s["robots"].values())
-        say(f"demo: training [{n:>2}/{len(runs)}] {persona} {config} seed {seed}: "
-            f"{s['collisions']} collisions, {clicks} operator pauses, {s['sim_time_s']} sim s")
-        files.append(rrd)
+    with Progress(len(runs), "demo: training", unit="game") as bar:
+        for persona, config, seed in runs:
+            rrd = out / f"{persona}_{config}_{seed}.rrd"
+            rrd.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                with contextlib.redirect_stderr(io.StringIO()):
+                    s = play(PlayOptions(config=config, policy="none", seed=seed,
+                                         mode="lockstep", record=str(rrd),
+                                         operator=f"scripted:{persona}"))
+            except (RuntimeError, TimeoutError) as exc:
+                bar.done(f"{persona} {config} seed {seed}: failed ({exc}); left out")
+                continue
+            clicks = sum(r["pauses_by"].get("operator", 0) for r in s["robots"].values())
+            bar.done(f"{persona} {config} seed {seed}: {s['collisions']} collisions, "
+                     f"{clicks} operator pauses, {s['sim_time_s']} sim s")
+            files.append(rrd)
     return files
 
 
@@ -147,7 +149,7 @@ def run_demo(out: Path, plan: DemoPlan) -> int:
                   Condition("one-of-each", f"r1={mined},*=fixed"), Condition("ttc", "ttc")]
     say(f"demo: 4/4 comparison -> {out / 'comparison'}")
     result = run_experiment(conditions, COMPARISON_CONFIGS, plan.comparison_games,
-                            out / "comparison", progress=progress_to_stderr)
+                            out / "comparison", progress="demo: comparison")
     wall = time.monotonic() - start
     index = write_index(out, policies, footprints, result, plan, wall)
     print(result.tables)

@@ -35,7 +35,7 @@ import statistics
 import sys
 import tempfile
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -336,10 +336,12 @@ class ExperimentResult:
 def run_experiment(conditions: Sequence[Condition], configs: Sequence[str], games: int,
                    out: Path, seed_base: int = 1, record: bool = True,
                    max_sim_time_s: float = 600.0,
-                   progress: Callable[[str], None] | None = None) -> ExperimentResult:
-    """Run every (condition, config, seed) game; write games.csv/json, tables.md and plots."""
+                   progress: str | None = None) -> ExperimentResult:
+    """Run every (condition, config, seed) game; write games.csv/json, tables.md and plots.
+    ``progress``: show it on stderr under this name (a bar on a terminal)."""
     from swarm import policies
     from swarm.launch import PlayOptions, play
+    from swarm.progress import Progress
 
     if games < 1:
         raise ValueError(f"--games is {games}, expected at least 1")
@@ -349,13 +351,13 @@ def run_experiment(conditions: Sequence[Condition], configs: Sequence[str], game
     rows: list[dict[str, Any]] = []
     docs: list[dict[str, Any]] = []
     first_rrd: dict[tuple[str, str], str | None] = {}
-    total, n = len(conditions) * len(configs) * games, 0
-    with tempfile.TemporaryDirectory(prefix="clickswarm-experiment-") as tmp:
+    total = len(conditions) * len(configs) * games
+    bar = Progress(total, progress or "", unit="game", quiet=progress is None)
+    with tempfile.TemporaryDirectory(prefix="clickswarm-experiment-") as tmp, bar:
         for c in conditions:
             for config in configs:
                 team = c.team(robots[config])
                 for seed in range(seed_base, seed_base + games):
-                    n += 1
                     name = f"{c.label}_{config}_{seed}.rrd"
                     rrd = (out / "rrd" / name if record
                            else Path(tmp) / name if seed == seed_base else None)
@@ -381,8 +383,7 @@ def run_experiment(conditions: Sequence[Condition], configs: Sequence[str], game
                     if seed == seed_base:
                         first_rrd[(c.label, config)] = (str(rrd) if rrd and summary
                                                         and rrd.exists() else None)
-                    if progress:
-                        progress(_progress_line(n, total, row))
+                    bar.done(_progress_line(row))
         _write_games(out, rows, docs)
         tables = tables_markdown(rows, conditions, configs, games)
         (out / "tables.md").write_text(tables, encoding="utf-8")
@@ -396,9 +397,8 @@ def run_experiment(conditions: Sequence[Condition], configs: Sequence[str], game
     return ExperimentResult(rows, tables, plots, time.monotonic() - start)
 
 
-def _progress_line(n: int, total: int, row: dict[str, Any]) -> str:
-    width = len(str(total))
-    head = f"[{n:>{width}}/{total}] {row['condition']} {row['config']} seed {row['seed']}: "
+def _progress_line(row: dict[str, Any]) -> str:
+    head = f"{row['condition']} {row['config']} seed {row['seed']}: "
     if row["status"] != "ok":
         return head + row["status"]
     done = "" if row["mission_complete"] else ", mission NOT complete"
@@ -413,10 +413,6 @@ def _write_games(out: Path, rows: list[dict[str, Any]], docs: list[dict[str, Any
         writer.writeheader()
         writer.writerows(rows)
     (out / "games.json").write_text(json.dumps(docs, indent=1) + "\n", encoding="utf-8")
-
-
-def progress_to_stderr(line: str) -> None:
-    print(line, file=sys.stderr, flush=True)
 
 
 def parse_number(flag: str, text: str, kind: type = int, minimum: float | None = None) -> Any:
@@ -470,7 +466,7 @@ def run_experiment_command(args: argparse.Namespace) -> int:
     conditions = parse_conditions(args.policies)
     configs = parse_configs(args.configs)
     result = run_experiment(conditions, configs, games, args.out, seed_base, args.record,
-                            max_sim_time, progress=progress_to_stderr)
+                            max_sim_time, progress="experiment")
     print(result.tables)
     print(f"experiment: {len(result.rows)} games in {result.wall_time_s:.1f} s -> {args.out}",
           file=sys.stderr)

@@ -24,19 +24,16 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
 
 def run_mine(args: argparse.Namespace) -> int:
     from miner.mine import mine_files
+    from swarm.progress import Progress
 
     if args.folds < 2:
         raise ValueError(f"--folds is {args.folds}, expected at least 2")
     start = time.perf_counter()
-    many = len(args.files) > 1
-
-    def progress(i: int, n: int, path: Path, game) -> None:
-        if many:
-            print(f"mine: [{i}/{n}] {path}: {len(game.seq)} ticks, {len(game.clicks)} clicks",
-                  file=sys.stderr, flush=True)
-
-    mined = mine_files(args.files, args.out, by_operator=args.by_operator, folds=args.folds,
-                       progress=progress)
+    with Progress(len(args.files), "mine", unit="recording",
+                  quiet=len(args.files) < 2) as bar:
+        mined = mine_files(args.files, args.out, by_operator=args.by_operator,
+                           folds=args.folds, progress=lambda i, n, path, game: bar.done(
+                               f"{path}: {len(game.seq)} ticks, {len(game.clicks)} clicks"))
     for m in mined:
         metrics, tr = m.doc["metrics"], m.doc["training"]
         cv = metrics["cross_validation"]
