@@ -68,14 +68,25 @@ _PER_TICK = (m.Tick, m.Pose, m.RobotState, m.TrackerStatus, m.OperatorStatus)
 
 # --- rerun logging: the only place that calls rerun --------------------------------------------
 
-def blueprint() -> Any:
-    """Arena from above (robots, paths, points), closest pair distance, event/command log."""
+VIEW_MARGIN_M = 0.15  # around the arena's outer walls in the 2D view
+
+
+def blueprint(arena: arena_mod.Arena | None = None) -> Any:
+    """Arena from above (robots, paths, points), closest pair distance, event/command log.
+
+    The 2D view's bounds are the whole arena (default: the default arena) with a margin;
+    rerun's own fit to the data cut off the right wall."""
     import rerun.blueprint as rrb
 
+    a = arena or arena_mod.load_arena()
+    (x0, y0), (x1, y1) = up(-VIEW_MARGIN_M, a.height_m + VIEW_MARGIN_M), \
+        up(a.width_m + VIEW_MARGIN_M, -VIEW_MARGIN_M)
     return rrb.Blueprint(
         rrb.Horizontal(
             rrb.Spatial2DView(name="arena", origin="/",
-                              contents=["/arena/**", "/robots/**"]),
+                              contents=["/arena/**", "/robots/**"],
+                              visual_bounds=rrb.VisualBounds2D(x_range=[x0, x1],
+                                                               y_range=[y0, y1])),
             rrb.Vertical(
                 rrb.TimeSeriesView(name="closest pair distance", origin="/metrics",
                                    contents=["/metrics/**"]),
@@ -121,21 +132,21 @@ class Tee:
         self.viewer.disconnect()
 
 
-def open_stream(out: str, viewer: str | None) -> Any:
+def open_stream(out: str, viewer: str | None, arena: arena_mod.Arena | None = None) -> Any:
     """A recording stream writing ``out`` (and a viewer: ``spawn`` or a gRPC URL)."""
     import rerun as rr
 
     recording_id = str(uuid.uuid4())
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
-    rec.save(out, default_blueprint=blueprint())
+    rec.save(out, default_blueprint=blueprint(arena))
     if viewer is None:
         return rec
     live = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
     url = viewer
-    if viewer == "spawn":
-        live.spawn(connect=False)
+    if viewer == "spawn":  # the binary itself, which outlives the recorder on purpose
+        rr.spawn(connect=False, executable_path=rerun_command()[0], recording=live)
         url = "rerun+http://127.0.0.1:9876/proxy"
-    live.connect_grpc(url, default_blueprint=blueprint())
+    live.connect_grpc(url, default_blueprint=blueprint(arena))
     return Tee(rec, live)
 
 
@@ -366,24 +377,29 @@ def closest_pair(poses: dict[str, tuple[float, float]]) -> float:
     return float(d.min())
 
 
-def main(options: bus.BusOptions, out: str, viewer: str | None, config: str | None,
-         stop: threading.Event | None = None) -> int:
-    stop = bus.stop_on_signals(stop)
+def check_output(out: str, viewer: str | None, flag: str = "--out") -> None:
+    """The recording's file name and viewer, checked (``play`` checks them up front)."""
     target = FilePath(out)
     if target.suffix != ".rrd":
-        raise ValueError(f"--out {out}: expected a .rrd file name")
+        raise ValueError(f"{flag} {out}: expected a .rrd file name")
     if not target.parent.is_dir():
-        raise ValueError(f"--out {out}: directory {target.parent} does not exist")
+        raise ValueError(f"{flag} {out}: directory {target.parent} does not exist")
     if viewer not in (None, "spawn") and "://" not in viewer:
         raise ValueError(f"--viewer {viewer}: expected 'spawn' or a URL like "
                          "rerun+http://127.0.0.1:9876/proxy")
+
+
+def main(options: bus.BusOptions, out: str, viewer: str | None, config: str | None,
+         stop: threading.Event | None = None) -> int:
+    stop = bus.stop_on_signals(stop)
+    check_output(out, viewer)
     game = arena_mod.load_game(config) if config else None
     keys = bus.Keys(options.session)
     with bus.open_session(options) as session:
         inbox = bus.Inbox(session)
         inbox.subscribe(keys.all)
         inbox.subscribe(keys("alive/**"), kind="liveliness")
-        rec = open_stream(out, viewer)
+        rec = open_stream(out, viewer, game.arena if game else None)
         recorder = Recorder(rec, keys, game)
         token = session.liveliness().declare_token(keys.alive("recorder", "recorder"))
         log.info("recording session %s to %s", options.session, out)
@@ -482,10 +498,23 @@ def summary(path: str) -> str:
     return "\n".join(lines)
 
 
+def rerun_command() -> list[str]:
+    """The rerun binary itself. The ``rerun`` console script is a Python wrapper that runs
+    the binary as its child, so stopping the wrapper by its pid orphans the viewer."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("rerun_cli")
+    if spec is not None and spec.origin is not None:
+        binary = FilePath(spec.origin).parent / "rerun"
+        if binary.is_file():
+            return [str(binary)]
+    exe = shutil.which("rerun")
+    return [exe] if exe else [sys.executable, "-m", "rerun"]
+
+
 def replay_command(path: str) -> list[str]:
     """The command that opens the rerun viewer on ``path``."""
-    exe = shutil.which("rerun")
-    return [exe, path] if exe else [sys.executable, "-m", "rerun", path]
+    return [*rerun_command(), path]
 
 
 def _inspect(args: argparse.Namespace) -> int:
