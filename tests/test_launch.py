@@ -5,8 +5,6 @@ that stopped said."""
 from __future__ import annotations
 
 import json
-import queue
-import re
 import shlex
 import signal
 import subprocess
