@@ -58,7 +58,7 @@ STALE_S = 1.0
 FAILSAFE_RANGE_M = 0.5
 START_NOISE_M = 0.02
 START_NOISE_RAD = 0.05
-ODOM_WAIT_S = 8.0
+ODOM_WAIT_S = 5.0
 KEEPALIVE_S = 0.05  # the main loop wakes at least this often for the drive's keepalive
 POSE_SOURCES = ("sim", "odom", "tracker")
 

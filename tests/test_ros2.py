@@ -357,7 +357,7 @@ def test_a_namespace_nobody_answers_on_is_named_and_exit_2(router: str) -> None:
         _, err = proc.communicate(timeout=15)
     finally:
         stop_process(proc)
-    assert proc.returncode == 2 and time.monotonic() - t0 < 10.0 + 2.0
+    assert proc.returncode == 2 and time.monotonic() - t0 < 10.0
     assert "/nobody/odom" in err and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1
 
