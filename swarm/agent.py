@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from swarm import bus, policies
+from swarm import bus, policies, ros2
 from swarm.arena import GameConfig, load_game
 from swarm.auction import best_bid
 from swarm.drive import Drive, OdomFrame, PoseEstimate, SimDrive, turn_then_drive, wrap
@@ -96,10 +96,8 @@ class AgentOptions:
         if self.odom_origin is not None:
             OdomFrame.parse(self.odom_origin)
 
-    def ros2_wire_of(self) -> Any:
+    def ros2_wire_of(self) -> ros2.Wire:
         """The ROS 2 wire of a ``ros2:NAMESPACE`` drive."""
-        from swarm import ros2
-
         domain = ros2.default_domain() if self.ros2_domain is None else self.ros2_domain
         return ros2.Wire(self.ros2_wire, domain, self.drive.removeprefix("ros2:"))
 
@@ -458,8 +456,6 @@ def open_drive(options: AgentOptions, game: GameConfig, session: Any) -> Iterato
     if options.drive == "sim":
         yield sim_drive(options, game)
         return
-    from swarm import ros2
-
     ids = [r.id for r in game.robots]
     if options.robot not in ids:
         raise ValueError(f"--id {options.robot}: not a robot of game {game.name}")
@@ -531,10 +527,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--pose-source", choices=POSE_SOURCES, default=None,
                    help="steer by the drive's own report (sim truth; odom: a ROS 2 robot's "
                    "odometry) or by the tracker's poses (default: sim, or odom for ros2)")
-    p.add_argument("--ros2-wire", choices=["rmw_zenoh", "bridge"], default="rmw_zenoh",
-                   help="ROS 2 on zenoh: rmw_zenoh's keys, or zenoh-bridge-ros2dds's")
-    p.add_argument("--ros2-domain", type=int, default=None,
-                   help="ROS domain id (default: ROS_DOMAIN_ID, else 0)")
+    ros2.add_wire_arguments(p)
     p.add_argument("--odom-origin", metavar="X,Y,YAW",
                    help="arena pose of the robot's odom frame (default: its start place)")
     bus.add_bus_arguments(p)

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from swarm import policies
+from swarm import policies, ros2
 from swarm.arena import load_game
 
 log = logging.getLogger(__name__)
@@ -236,8 +236,6 @@ def check(o: PlayOptions) -> dict[str, str]:
     if o.drive not in ("sim", "ros2"):
         raise ValueError(f"--drive {o.drive}: expected sim or ros2")
     if o.drive == "ros2":
-        from swarm import ros2
-
         if o.mode != "realtime":
             raise ValueError("--drive ros2: ROS 2 robots run on wall time; play with "
                              "--mode realtime")
@@ -445,9 +443,6 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--drive", choices=["sim", "ros2"], default="sim",
                    help="sim bodies, or a stand-in ROS 2 base per robot (clickswarm "
                    "ros2-robot, namespace /<id>) driven over the ROS 2 wire")
-    p.add_argument("--ros2-wire", choices=["rmw_zenoh", "bridge"], default="rmw_zenoh",
-                   help="with --drive ros2: rmw_zenoh's keys or zenoh-bridge-ros2dds's")
-    p.add_argument("--ros2-domain", type=int, default=None,
-                   help="with --drive ros2: ROS domain id (default: ROS_DOMAIN_ID, else 0)")
+    ros2.add_wire_arguments(p, "with --drive ros2: ")
     p.add_argument("--json", action="store_true", help="end with the summary as one JSON line")
     p.set_defaults(func=_play_command)

@@ -103,6 +103,15 @@ def check_domain(domain: int) -> int:
     return domain
 
 
+def add_wire_arguments(parser: Any, what: str = "") -> None:
+    """``--ros2-wire`` and ``--ros2-domain``, as every ROS 2 speaking process takes them."""
+    parser.add_argument("--ros2-wire", choices=WIRES, default="rmw_zenoh",
+                        help=f"{what}ROS 2 on zenoh: rmw_zenoh's keys, or "
+                        "zenoh-bridge-ros2dds's")
+    parser.add_argument("--ros2-domain", type=int, default=None,
+                        help=f"{what}ROS domain id (default: ROS_DOMAIN_ID, else 0)")
+
+
 def mangle(name: str) -> str:
     return name.replace("/", SLASH)
 

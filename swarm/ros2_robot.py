@@ -157,9 +157,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    "and limits)")
     p.add_argument("--robot", default="r1", help="which robot of the configuration it is")
     p.add_argument("--robots", type=int, help="number of robots (default: the configuration's)")
-    p.add_argument("--ros2-wire", choices=list(ros2.WIRES), default="rmw_zenoh")
-    p.add_argument("--ros2-domain", type=int, default=None,
-                   help="ROS domain id (default: ROS_DOMAIN_ID, else 0)")
+    ros2.add_wire_arguments(p)
     p.add_argument("--speed", type=float, default=1.0,
                    help="run the base's clock this many times faster than the wall")
     bus.add_bus_arguments(p)

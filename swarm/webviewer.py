@@ -16,10 +16,8 @@ with its parent (``PR_SET_PDEATHSIG``), and is stopped by its pid's group.
 
 from __future__ import annotations
 
-import importlib.util
 import logging
 import os
-import shutil
 import signal
 import socket
 import subprocess
@@ -33,10 +31,10 @@ import urllib.request
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
-from pathlib import Path
 from typing import IO
 
 from swarm.launch import die_with_parent, free_port
+from swarm.recorder import rerun_command
 
 log = logging.getLogger(__name__)
 
@@ -44,20 +42,9 @@ HOST = "127.0.0.1"
 START_TIMEOUT_S = 30.0
 
 
-def rerun_binary() -> list[str]:
-    """The real rerun binary (not the console-script wrapper), else what there is."""
-    spec = importlib.util.find_spec("rerun_cli")
-    if spec is not None and spec.origin is not None:
-        exe = Path(spec.origin).parent / "rerun"
-        if exe.is_file():
-            return [str(exe)]
-    wrapper = shutil.which("rerun")
-    return [wrapper] if wrapper else [sys.executable, "-m", "rerun"]
-
-
 def command(grpc_port: int, web_port: int, files: Sequence[str] = ()) -> list[str]:
     """The rerun command line that serves ``files`` (or what is logged to it) on the web."""
-    return [*rerun_binary(), "--serve-web", "--bind", HOST, "--port", str(grpc_port),
+    return [*rerun_command(), "--serve-web", "--bind", HOST, "--port", str(grpc_port),
             "--web-viewer-port", str(web_port), *files]
 
 

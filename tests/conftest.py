@@ -154,20 +154,26 @@ class Lines:
             self._queue.put(line.rstrip("\n"))
         self._queue.put(None)
 
+    def _lines(self, timeout: float) -> Iterator[str]:
+        """Lines as they come, until the pipe closes or ``timeout`` passes."""
+        deadline = time.monotonic() + timeout
+        while (left := deadline - time.monotonic()) > 0:
+            try:
+                line = self._queue.get(timeout=left)
+            except queue.Empty:
+                return
+            if line is None:
+                self._queue.put(None)  # closed stays closed for the next reader
+                return
+            yield line
+
     def wait_for(self, pattern: str, timeout: float = 30.0, again: bool = False) -> re.Match:
         """The first line (from the last one matched on, or with ``again`` from the first
         line read) that matches ``pattern``."""
         for line in self.seen if again else ():
             if found := re.search(pattern, line):
                 return found
-        deadline = time.monotonic() + timeout
-        while (left := deadline - time.monotonic()) > 0:
-            try:
-                line = self._queue.get(timeout=left)
-            except queue.Empty:
-                break
-            if line is None:
-                break
+        for line in self._lines(timeout):
             self.seen.append(line)
             if found := re.search(pattern, line):
                 return found
@@ -176,16 +182,7 @@ class Lines:
 
     def rest(self, timeout: float = 10.0) -> list[str]:
         """The lines still to come, until the pipe closes (or ``timeout``)."""
-        lines: list[str] = []
-        deadline = time.monotonic() + timeout
-        while (left := deadline - time.monotonic()) > 0:
-            try:
-                line = self._queue.get(timeout=left)
-            except queue.Empty:
-                break
-            if line is None:
-                break
-            lines.append(line)
+        lines = list(self._lines(timeout))
         self.seen += lines
         return lines
 
