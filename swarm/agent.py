@@ -24,7 +24,7 @@ import numpy as np
 from swarm import bus, policies
 from swarm.arena import GameConfig, load_game
 from swarm.auction import best_bid
-from swarm.drive import PoseEstimate, SimDrive, turn_then_drive, wrap
+from swarm.drive import PoseEstimate, SimDrive, follow_velocity, turn_then_drive, wrap
 from swarm.messages import (
     Announce,
     Award,
@@ -213,7 +213,9 @@ class Agent:
             self.avoid = decision.avoid
             self._replan()
         v = w = 0.0
-        if go and self.waypoints:
+        if go and decision.velocity is not None:
+            v, w = follow_velocity(self.estimate, decision.velocity, dt or 1.0)
+        elif go and self.waypoints:
             v, w = turn_then_drive(self.estimate, self.waypoints[0], dt or 1.0)
         if dt > 0:
             self.drive.apply(v, w, dt)
@@ -317,7 +319,7 @@ class Agent:
             waypoint=self.waypoints[0] if self.waypoints and goal else None,
             goal=(goal.x_m, goal.y_m) if goal else None, remaining_m=self._remaining(),
             others=self._neighbours(), inbox=tuple(self.inbox), grid=self.game.grid,
-            paused=self.paused)
+            paused=self.paused, arena=self.game.arena)
         self.inbox.clear()
         decision = self.policy.decide(obs)
         for msg in decision.send:

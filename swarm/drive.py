@@ -2,7 +2,8 @@
 
 An agent never asks whether it drives a simulated or a real robot (the
 Robotarium's rule): it computes a command ``(v, w)`` from its pose estimate
-with :func:`turn_then_drive` and hands it to a :class:`Drive`. ``SimDrive`` is
+with :func:`turn_then_drive` (toward its next waypoint) or :func:`follow_velocity`
+(a velocity its policy chose) and hands it to a :class:`Drive`. ``SimDrive`` is
 an ideal unicycle integrated exactly over one tick; it is also the ground truth
 the referee and the synthetic camera renderer use.
 """
@@ -17,6 +18,7 @@ from swarm.arena import TOP_SPEED_MPS
 
 MAX_TURN_RADPS = 1.5
 HEADING_TOLERANCE_RAD = 0.08
+FOLLOW_TOLERANCE_RAD = math.pi / 6  # follow_velocity drives while turning below this error
 
 
 def wrap(angle: float) -> float:
@@ -49,6 +51,24 @@ def turn_then_drive(pose: PoseEstimate, target: tuple[float, float], dt_s: float
     if abs(err) > HEADING_TOLERANCE_RAD:
         return 0.0, w
     return min(max_speed, dist / dt_s), w
+
+
+def follow_velocity(pose: PoseEstimate, velocity: tuple[float, float], dt_s: float,
+                    max_speed: float = TOP_SPEED_MPS) -> tuple[float, float]:
+    """Track a velocity (m/s, arena frame) with the unicycle: turn toward it and,
+    once the heading is within ``FOLLOW_TOLERANCE_RAD`` of it, drive at its speed
+    projected on the heading (the part of it the unicycle can do now).
+
+    Returns (v_mps, w_radps). Below the tolerance the displacement of a tick differs
+    from ``velocity * dt_s`` by at most ``speed * dt_s * sin(FOLLOW_TOLERANCE_RAD)``."""
+    speed = min(math.hypot(*velocity), max_speed)
+    if speed < 1e-6:
+        return 0.0, 0.0
+    err = wrap(math.atan2(velocity[1], velocity[0]) - pose.yaw_rad)
+    w = max(-MAX_TURN_RADPS, min(MAX_TURN_RADPS, err / dt_s))
+    if abs(err) > FOLLOW_TOLERANCE_RAD:
+        return 0.0, w
+    return speed * math.cos(err), w
 
 
 class SimDrive:

@@ -1,9 +1,12 @@
 """Collision-avoidance policies: one protocol, many implementations, a registry.
 
 A policy sees an :class:`Observation` every tick and returns a
-:class:`Decision` (go or pause, plus right-of-way messages to send). Policies
-are found by spec in one registry: ``none``, ``fixed``, ``ttc`` and
-``mined:FILE``; a new policy is one new module that calls :func:`register`.
+:class:`Decision`: go or pause, plus right-of-way messages to send; a policy
+that modulates velocity (``orca``) also steers, with ``Decision.velocity``, which
+the agent's controller follows instead of heading straight to the waypoint.
+Policies are found by spec in one registry: ``none``, ``fixed``, ``ttc``,
+``orca`` and ``mined:FILE``; a new policy is one new module that calls
+:func:`register`.
 Operator override and fail-safe wrap a policy in the agent instead of editing it.
 """
 
@@ -15,10 +18,10 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Protocol
 
-from swarm.arena import Grid
+from swarm.arena import Arena, Grid
 from swarm.messages import RightOfWay
 
-POLICY_MODULES = ("none", "fixed", "ttc", "mined")
+POLICY_MODULES = ("none", "fixed", "ttc", "orca", "mined")
 
 
 @dataclass(frozen=True)
@@ -58,6 +61,7 @@ class Observation:
     inbox: tuple[RightOfWay, ...] = ()  # right-of-way messages addressed to this robot
     grid: Grid | None = None
     paused: bool = False  # was paused last tick
+    arena: Arena | None = None  # the walls (the grid is them inflated by the planner's clearance)
 
     def range_to(self, other: Neighbour) -> float:
         return math.hypot(other.x_m - self.x_m, other.y_m - self.y_m)
@@ -77,6 +81,10 @@ class Decision:
     reason: str = ""  # "policy" or "right_of_way" when paused
     send: tuple[RightOfWay, ...] = ()
     avoid: tuple[tuple[float, float], ...] = ()  # robots to plan around (right of way)
+    # when going: follow this velocity (m/s, arena frame) instead of heading straight to
+    # the next waypoint; None leaves the waypoint controller in charge. Operator pause
+    # and fail-safe override it as they override go.
+    velocity: tuple[float, float] | None = None
 
 
 GO = Decision(True)
