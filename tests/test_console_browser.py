@@ -137,6 +137,9 @@ def _play(page, seen: Observer, tmp_path: Path) -> None:
     assert policy and policy[0].policy == "fixed"
     assert seen.wait_for(lambda: seen.states["r2"].policy == "fixed"
                          and seen.states["r1"].policy == "none"), "r2's policy did not change"
+    page.keyboard.press("3")
+    page.keyboard.press("o")
+    assert seen.wait_for(lambda: seen.states["r3"].policy == "orca"), "o did not set orca on r3"
 
     page.keyboard.press("Space")  # all paused now: space resumes all
     resume = seen.wait_for(lambda: [c for k, c in seen.commands

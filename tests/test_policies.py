@@ -97,8 +97,8 @@ def test_engineered_policies_pause_for_an_oncoming_robot(name):
 
 
 def test_unknown_policy_names_the_choices():
-    with pytest.raises(ValueError, match="expected one of fixed, mined:FILE, none, ttc"):
-        policies.make("orca")
+    with pytest.raises(ValueError, match="expected one of fixed, mined:FILE, none, orca, ttc"):
+        policies.make("rvo")
     with pytest.raises(ValueError, match="expected mined:FILE"):
         policies.make("mined")
 

@@ -39,7 +39,7 @@ log = logging.getLogger(__name__)
 
 UPDATE_HZ = 25.0
 ISSUED_BY = "operator:web"
-POLICY_KEYS = {"n": "none", "f": "fixed", "t": "ttc", "m": "mined"}
+POLICY_KEYS = {"n": "none", "f": "fixed", "t": "ttc", "o": "orca", "m": "mined"}
 MAX_EVENTS_KEPT = 200
 
 
@@ -159,7 +159,7 @@ class Console:
         if kind == "policy":
             policy = POLICY_KEYS.get(str(action.get("key", "")).lower())
             if policy is None:
-                raise ValueError(f"policy key {action.get('key')!r}: expected n, f, t or m")
+                raise ValueError(f"policy key {action.get('key')!r}: expected n, f, t, o or m")
             if policy == "mined":
                 if not self.mined:
                     raise ValueError("no mined policy: start the console with --mined FILE")

@@ -114,9 +114,9 @@ def register(name: str, factory: Callable[[str], Policy], *, takes_argument: boo
 
 
 def _load() -> dict[str, _Entry]:
-    if not _REGISTRY:
-        for module in POLICY_MODULES:
-            importlib.import_module(f"swarm.policies.{module}")
+    """Every policy module imported (a module imported first registers only itself)."""
+    for module in POLICY_MODULES:
+        importlib.import_module(f"swarm.policies.{module}")
     return _REGISTRY
 
 
@@ -125,7 +125,7 @@ def names() -> list[str]:
 
 
 def make(spec: str) -> Policy:
-    """A policy from its spec: ``none``, ``fixed``, ``ttc``, ``mined:FILE``."""
+    """A policy from its spec: ``none``, ``fixed``, ``ttc``, ``orca``, ``mined:FILE``."""
     name, _, argument = spec.partition(":")
     entry = _load().get(name)
     if entry is None:

@@ -89,7 +89,7 @@
     } else if (/^Digit[1-9]$/.test(e.code)) {
       const id = robotIds()[Number(e.code.slice(5)) - 1];
       if (id) { game.selected = id; dirty = true; notice(`selected ${id}`); }
-    } else if ("nftm".includes(key) && key.length === 1) {
+    } else if ("nftom".includes(key) && key.length === 1) {
       if (key === "m" && !game.hello.mined) {
         notice("no mined policy: start the console with --mined FILE");
         return;
