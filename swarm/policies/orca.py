@@ -33,7 +33,7 @@ thickness. RVO2 never relaxes an obstacle's half-plane, so the chosen velocity
 keeps the centre ``RADIUS_M`` (8 cm) from every wall surface within
 ``TIME_HORIZON_OBST_S`` while a line of the planner (10 cm) is always
 permitted. That bounds the deviation by the walls themselves rather than by a
-hand-set limit, and does not need the arena's own shape. When the robot has
+hand-set limit, the same for any arena file. When the robot has
 been pushed out of sight of its waypoint (behind a doorway's edge), the
 preferred velocity aims at the first waypoint of a path from where it is.
 
