@@ -20,12 +20,12 @@ from pathlib import Path
 import numpy as np
 
 from deploy.export import to_c, to_python
-from deploy.tree import MinedTree
 from miner.game import game_from_messages
 from miner.report import Source, policy_doc
 from miner.synth import game_stream
 from miner.train import fit
 from miner.vectors import training_set
+from swarm.tree import MinedTree
 
 log = logging.getLogger("bench.policy_speed")
 

@@ -96,7 +96,7 @@ def mine_players(files: list[Path], out: Path) -> dict[str, Path]:
 def deploy_policy(policy: Path, out: Path) -> tuple[Path, list[str]]:
     """Export as JSON, Python and C; returns the JSON file and the footprint lines."""
     from deploy.export import export
-    from deploy.tree import MinedTree
+    from swarm.tree import MinedTree
 
     tree = MinedTree.load(policy)
     out.mkdir(parents=True, exist_ok=True)

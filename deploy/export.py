@@ -15,7 +15,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
-from deploy.tree import LEAF, MinedTree, collapse, to_dict
+from swarm.tree import LEAF, MinedTree, collapse, to_dict
 
 LANGS = ("json", "python", "c")
 C_FUNCTION = "clickswarm_mined_policy"

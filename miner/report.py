@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from deploy.tree import CLASSES, DESCRIPTIONS, FEATURES, FORMAT, FORMAT_VERSION, UNITS
 from miner.train import Result, Scores
 from miner.vectors import Dataset
+from swarm.tree import CLASSES, DESCRIPTIONS, FEATURES, FORMAT, FORMAT_VERSION, UNITS
 
 FIXED_RANGE_CM = 35.0
 

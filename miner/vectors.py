@@ -25,8 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from deploy.tree import FEATURES
 from miner.game import COLLISION_RANGE_M, Game
+from swarm.tree import FEATURES
 
 log = logging.getLogger(__name__)
 

@@ -13,12 +13,12 @@ import numpy as np
 import pytest
 
 from deploy.export import export, to_c, to_python
-from deploy.tree import MinedTree, collapse
 from miner.game import game_from_messages
 from miner.report import Source, policy_doc
 from miner.synth import game_stream
 from miner.train import fit
 from miner.vectors import training_set
+from swarm.tree import MinedTree, collapse
 
 GOLDEN = Path(__file__).parent / "golden"
 

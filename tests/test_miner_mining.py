@@ -11,7 +11,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from deploy.tree import MinedTree
 from miner.game import game_from_messages
 from miner.mine import Source, mine_games, write_jsonl
 from miner.synth import game_stream
@@ -19,6 +18,7 @@ from miner.train import fit
 from miner.vectors import training_set
 from swarm.features import state_vector
 from swarm.messages import Command, Event, Pose, RobotState, Tick
+from swarm.tree import MinedTree
 
 GOLDEN = Path(__file__).parent / "golden"
 

@@ -22,7 +22,7 @@ def tree_file(tmp_path_factory):
     """A small mined policy file: click when another robot is nearer than 30 cm."""
     from sklearn.tree import DecisionTreeClassifier
 
-    from deploy.tree import CLASSES, FORMAT, UNITS, MinedTree
+    from swarm.tree import CLASSES, FORMAT, UNITS, MinedTree
 
     rng = np.random.default_rng(0)
     X = rng.uniform([0, -3.2, -12, -12, -100, -100], [200, 3.2, 12, 12, 100, 100], (400, 6))

@@ -25,6 +25,7 @@ from swarm.arena import TOP_SPEED_MPS
 from swarm.auction import robot_order
 from swarm.features import state_vector
 from swarm.policies import Decision, Neighbour, Observation, register
+from swarm.tree import MinedTree
 
 DWELL_S = 1.0
 MAX_PAUSE_S = 5.0
@@ -34,8 +35,6 @@ MODES = ("hold", "toggle")
 
 class MinedPolicy:
     def __init__(self, spec: str) -> None:
-        from deploy.tree import MinedTree
-
         path, _, mode = spec.partition("@")
         mode = mode or "hold"
         if mode not in MODES:

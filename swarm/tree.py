@@ -2,8 +2,10 @@
 
 The paper's section 3.3: the learned C4.5-style tree "can be transcribed into a
 sequence of nested if-then statements" inside the robot controller. This module
-is the dependency-free runtime side (standard library and :mod:`swarm.features`): it validates a
-policy file written by the miner (``clickswarm mine``) and answers, for one
+is the dependency-free model of that tree (standard library and
+:mod:`swarm.features`), in the runtime's layer so that the runtime
+(``swarm.policies.mined``), the miner and ``deploy`` all import it downward: it
+validates a policy file written by the miner (``clickswarm mine``) and answers, for one
 state vector ``<range_cm, theta_rad, vx_cmps, vy_cmps, hx_cm, hy_cm>`` of the
 paper's section 3.2, whether the operator would have clicked.
 
