@@ -37,7 +37,7 @@ def main(hours: float, robots: int) -> None:
     print(f"rebuild game:        {t2 - t1:6.2f} s")
     print(f"state vectors:       {t3 - t2:6.2f} s  ({vectors} vectors, "
           f"{vectors / (t3 - t2):,.0f} vectors/s; {len(ds)} after balancing, {ds.clicks} clicks)")
-    print(f"tree (pruning by CV):{t4 - t3:6.2f} s  (nested CV: {result.nested}, "
+    print(f"tree (C4.5 pruning): {t4 - t3:6.2f} s  (10-fold "
           f"CV {result.cross_validation.correct_pct:.2f} %)")
     total = t4 - t1
     print(f"total mining time:   {total:6.2f} s  (target < 10 s: "

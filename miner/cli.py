@@ -19,6 +19,10 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--by-operator", action="store_true",
                    help="one policy per operator (Command.issued_by), in OUT/<operator>/")
     p.add_argument("--folds", type=int, default=10, help="cross-validation folds (default 10)")
+    p.add_argument("--features", default="paper",
+                   help="state vector: paper (the paper's six features, default) or relative "
+                        "(bearing to the other robot from this one's heading, closing speed, "
+                        "time and distance of closest approach, the other's mode)")
     p.set_defaults(func=run_mine)
 
 
@@ -36,10 +40,11 @@ def run_mine(args: argparse.Namespace) -> int:
                   file=sys.stderr, flush=True)
 
     for m in mine_files(args.files, args.out, by_operator=args.by_operator, folds=args.folds,
-                        progress=progress):
+                        features=args.features, progress=progress):
         metrics, tr = m.doc["metrics"], m.doc["training"]
         cv = metrics["cross_validation"]
-        print(f"{m.operator or 'all operators'}: {tr['instances']} instances, "
+        print(f"{m.operator or 'all operators'} ({m.doc['feature_set']} features): "
+              f"{tr['instances']} instances, "
               f"{m.doc['footprint']['nodes']} nodes; training "
               f"{metrics['training']['correct_pct']:.2f} %, cross-validation "
               f"{cv['correct_pct']:.2f} % (kappa {cv['kappa']:.2f}); minimum action range "

@@ -4,7 +4,7 @@ The paper's section 3.1: "The log file for any run can be used to reconstruct
 the state of the environment, at each timestep recorded." A recording is an
 iterable of ``(key, message)`` pairs in publication order (keys relative to the
 session prefix, as :func:`swarm.rrd.read_messages` yields them). This module
-turns it into arrays: per tick and robot the pose, velocity and next waypoint;
+turns it into arrays: per tick and robot the pose, velocity, next waypoint and mode;
 the operator clicks, each assigned to the tick the operator was looking at; and
 the collision states, which the miner leaves out.
 """
@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from swarm.features import mode_code
 from swarm.messages import Command, Event, Pose, RobotState, Tick
 
 log = logging.getLogger(__name__)
@@ -51,6 +52,8 @@ class Game:
     wp_m: np.ndarray         # (T, R, 2) the robot's next waypoint
     have: np.ndarray         # (T, R) bool
     clicks: list[Click]
+    mode: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=np.int64))
+    # (T, R) the robot's mode as swarm.features.MODES index
     collisions: set[tuple[int, int, int]] = field(default_factory=set)  # (tick, a, b), a < b
     collision_ticks: set[int] = field(default_factory=set)  # collision events naming no pair
     fleet_commands: int = 0
@@ -100,6 +103,7 @@ def _arrays(source: str, ticks: dict[int, float], poses: dict, states: dict) -> 
     shape = (len(seqs), len(robots))
     pos, vel, wp = np.zeros(shape + (2,)), np.zeros(shape + (2,)), np.zeros(shape + (2,))
     have = np.zeros(shape, dtype=bool)
+    mode = np.zeros(shape, dtype=np.int64)
     for (s, r), p in poses.items():
         st = states.get((s, r))
         i = index.get(s)
@@ -109,10 +113,11 @@ def _arrays(source: str, ticks: dict[int, float], poses: dict, states: dict) -> 
         pos[i, j] = p.x_m, p.y_m
         vel[i, j] = p.vx_mps, p.vy_mps
         wp[i, j] = st.wp_x_m, st.wp_y_m
+        mode[i, j] = mode_code(st.mode)
         have[i, j] = True
     return Game(source=source, robots=robots, seq=np.array(seqs, dtype=np.int64),
                 t_s=np.array([ticks[s] for s in seqs]), pos_m=pos, vel_mps=vel, wp_m=wp,
-                have=have, clicks=[])
+                have=have, clicks=[], mode=mode)
 
 
 def tick_at(t_s: Sequence[float], when: float, exact: bool = False) -> int | None:

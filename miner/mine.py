@@ -27,6 +27,7 @@ from miner.game import Game, game_from_messages
 from miner.report import Source, sha256_file, write_outputs
 from miner.train import FOLDS, fit
 from miner.vectors import training_set
+from swarm.features import DEFAULT_SET, feature_set
 
 if TYPE_CHECKING:
     from swarm.messages import Message
@@ -102,13 +103,14 @@ def operator_dir(name: str) -> str:
 
 
 def mine_games(games: Sequence[Game], sources: Sequence[Source], out: Path,
-               by_operator: bool = False, folds: int = FOLDS) -> list[Mined]:
+               by_operator: bool = False, folds: int = FOLDS,
+               features: str = DEFAULT_SET) -> list[Mined]:
     groups: list[str | None] = [None]
     if by_operator:
         groups = sorted({op for g in games for op in g.operators})  # type: ignore[assignment]
     mined = []
     for operator in groups:
-        ds = training_set(games, operator)
+        ds = training_set(games, operator, features)
         if len(ds) == 0:
             raise ValueError(f"operator {operator or 'all'}: no usable clicks (all in "
                              "collision states or without poses)")
@@ -122,11 +124,12 @@ def mine_games(games: Sequence[Game], sources: Sequence[Source], out: Path,
 
 
 def mine_files(paths: Sequence[str | Path], out: Path, by_operator: bool = False,
-               folds: int = FOLDS,
+               folds: int = FOLDS, features: str = DEFAULT_SET,
                progress: Callable[[int, int, Path, Game], None] | None = None) -> list[Mined]:
     """Mine recordings into ``out`` (one policy, or one per operator under ``out/<operator>``)."""
     if not paths:
         raise ValueError("no recordings given; expected one or more FILE.rrd")
+    feature_set(features)
     games, sources = [], []
     for i, p in enumerate(paths):
         game, source = load_game(Path(p))
@@ -134,4 +137,5 @@ def mine_files(paths: Sequence[str | Path], out: Path, by_operator: bool = False
         sources.append(source)
         if progress:
             progress(i + 1, len(paths), Path(p), game)
-    return mine_games(games, sources, out, by_operator=by_operator, folds=folds)
+    return mine_games(games, sources, out, by_operator=by_operator, folds=folds,
+                      features=features)

@@ -14,17 +14,16 @@ from __future__ import annotations
 import hashlib
 import json
 import platform
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from miner.train import Result, Scores
+from miner.paper import FIXED_RANGE_CM, PLAYERS
+from miner.train import ALGORITHM, Result, Scores
 from miner.vectors import Dataset
-from swarm.tree import CLASSES, DESCRIPTIONS, FEATURES, FORMAT, FORMAT_VERSION, UNITS
-
-FIXED_RANGE_CM = 35.0
+from swarm.tree import CLASSES, FORMAT, FORMAT_VERSION
 
 
 @dataclass(frozen=True)
@@ -51,7 +50,7 @@ def sha256_file(path: str | Path) -> str:
 
 
 def min_action_range_cm(ds: Dataset) -> float:
-    return float(ds.X[ds.y == 1, 0].min())
+    return float(ds.range_cm[ds.y == 1].min())
 
 
 def tree_arrays(result: Result) -> dict:
@@ -68,17 +67,18 @@ def policy_doc(result: Result, ds: Dataset, sources: Sequence[Source],
     import sklearn
 
     t = result.tree.tree_
+    fs = ds.features
     return {
         "format": FORMAT, "version": FORMAT_VERSION,
         "operator": operator,
-        "features": [{"name": f, "unit": UNITS[f], "description": DESCRIPTIONS[f]}
-                     for f in FEATURES],
+        "feature_set": fs.name,
+        "features": [{"name": f, "unit": fs.units[f], "description": fs.descriptions[f]}
+                     for f in fs.features],
         "classes": list(CLASSES),
         "tree": tree_arrays(result),
         "footprint": {"nodes": int(t.node_count), "leaves": int(t.n_leaves),
                       "depth": int(t.max_depth)},
-        "training": {"algorithm": "sklearn DecisionTreeClassifier(criterion='entropy'), "
-                                  "cost-complexity pruning chosen by stratified CV",
+        "training": {"algorithm": ALGORITHM,
                      "params": result.params, "instances": len(ds),
                      "actions": int(ds.y.sum()), "clicks": ds.clicks,
                      "state_vectors": ds.candidates},
@@ -87,8 +87,7 @@ def policy_doc(result: Result, ds: Dataset, sources: Sequence[Source],
                       "scikit-learn": sklearn.__version__},
         "metrics": {"training": result.training.as_dict(),
                     "cross_validation": {**result.cross_validation.as_dict(),
-                                         "folds": result.folds, "stratified": True,
-                                         "nested_pruning_choice": result.nested},
+                                         "folds": result.folds, "stratified": True},
                     "min_action_range_cm": min_action_range_cm(ds),
                     "fixed_policy_range_cm": FIXED_RANGE_CM},
     }
@@ -124,22 +123,41 @@ def tree_rules(doc: dict) -> str:
     return "\n".join(lines)
 
 
-def _table1(training: Scores, cv: Scores, folds: int, nested: bool) -> list[str]:
-    return [
-        "| | training | cross-validation |",
-        "|---|---:|---:|",
-        f"| correct classifications | {training.correct_pct:.2f} % | {cv.correct_pct:.2f} % |",
-        f"| Kappa statistic | {training.kappa:.2f} | {cv.kappa:.2f} |",
-        f"| root mean squared error | {training.rmse:.2f} | {cv.rmse:.2f} |",
+def _pct(v: float) -> str:
+    return f"{v:.2f} %"
+
+
+def _table1(training: Scores, cv: Scores, instances: int, folds: int) -> list[str]:
+    """Ours beside the paper's two human players (training | cross-validation each)."""
+    head = "| | ours: training | ours: CV | " + " | ".join(
+        f"paper {p.name[6:]}: training | paper {p.name[6:]}: CV" for p in PLAYERS) + " |"
+    rows: list[tuple[str, tuple[float, float], Callable[[float], str],
+                     list[tuple[float, float]]]] = [
+            ("instances", (instances, instances), lambda v: f"{v:.0f}",
+             [(p.instances, p.instances) for p in PLAYERS]),
+            ("correct classifications", (training.correct_pct, cv.correct_pct), _pct,
+             [p.correct_pct for p in PLAYERS]),
+            ("Kappa statistic", (training.kappa, cv.kappa), lambda v: f"{v:.2f}",
+             [p.kappa for p in PLAYERS]),
+            ("root mean squared error", (training.rmse, cv.rmse), lambda v: f"{v:.2f}",
+             [p.rmse for p in PLAYERS])]
+    lines = [head, "|---|" + "---:|" * (2 + 2 * len(PLAYERS))]
+    for name, mine, fmt, papers in rows:
+        cells = [fmt(v) for pair in (mine, *papers) for v in pair]
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    lines += [
         "",
-        f"Confusion matrix (stratified {folds}-fold cross-validation"
-        f"{', pruning chosen again inside each fold' if nested else ''}):",
+        f"Confusion matrix (stratified {folds}-fold cross-validation), ours and the paper's:",
         "",
-        "| classified as → | no action | action |",
-        "|---|---:|---:|",
-        f"| no action | {cv.confusion[0][0]} | {cv.confusion[0][1]} |",
-        f"| action | {cv.confusion[1][0]} | {cv.confusion[1][1]} |",
+        "| classified as → | ours: no action | ours: action | " + " | ".join(
+            f"paper {p.name[6:]}: no action | paper {p.name[6:]}: action" for p in PLAYERS)
+        + " |",
+        "|---|" + "---:|" * (2 + 2 * len(PLAYERS)),
     ]
+    for i, actual in enumerate(("no action", "action")):
+        counts = [*cv.confusion[i], *[v for p in PLAYERS for v in p.confusion[i]]]
+        lines.append(f"| {actual} | " + " | ".join(str(c) for c in counts) + " |")
+    return lines
 
 
 def report_md(doc: dict, result: Result, title: str) -> str:
@@ -153,6 +171,9 @@ def report_md(doc: dict, result: Result, title: str) -> str:
         f"{len(doc['sources'])} recording(s); {tr['state_vectors']} state vectors before "
         "balancing.",
         "",
+        f"Feature set: {doc['feature_set']} (" + ", ".join(
+            f"{f['name']} ({f['unit']})" for f in doc["features"]) + ").",
+        "",
         "| recording | sha256 | ticks | clicks | fleet commands (excluded) |",
         "|---|---|---:|---:|---:|",
     ]
@@ -160,27 +181,31 @@ def report_md(doc: dict, result: Result, title: str) -> str:
         sha = (s["sha256"] or "-")[:12]
         lines.append(f"| {Path(s['path']).name} | {sha} | {s['ticks']} | {s['clicks']} | "
                      f"{s['fleet_commands_excluded']} |")
-    lines += ["", "## Table 1: training and cross-validation", ""]
-    lines += _table1(result.training, result.cross_validation, result.folds, result.nested)
+    lines += ["", "## Table 1: training and cross-validation (beside the paper's)", ""]
+    lines += _table1(result.training, result.cross_validation, tr["instances"], result.folds)
     lines += [
-        "", "## Table 4: minimum action range", "",
+        "", "## Table 4: minimum action range (beside the paper's)", "",
         "| policy | minimum action range (cm) |", "|---|---:|",
         f"| {title} | {m['min_action_range_cm']:.2f} |",
+        *[f"| paper: {p.name} | {p.min_action_range_cm:.2f} |" for p in PLAYERS],
         f"| fixed-range policy (section 5) | {m['fixed_policy_range_cm']:.2f} |",
         "", "## The tree as rules (Fig. 3)", "",
-        f"Pruning chosen by stratified cross-validation: ccp_alpha = "
-        f"{tr['params']['ccp_alpha']:.4g}, min_samples_leaf = "
-        f"{tr['params']['min_samples_leaf']}; {fp['nodes']} nodes, {fp['leaves']} leaves, "
-        f"depth {fp['depth']}.",
+        f"{tr['algorithm']}: {_params(tr['params'])}; {fp['nodes']} nodes, "
+        f"{fp['leaves']} leaves, depth {fp['depth']}.",
         "", "```", tree_rules(doc), "```", "",
         "Range per exemplar (Fig. 7): range.png. Training set for WEKA J48: train.arff.", "",
     ]
     return "\n".join(lines)
 
 
+def _params(params: dict) -> str:
+    return ", ".join(f"{k} = {v:.4g}" if isinstance(v, float) else f"{k} = {v}"
+                     for k, v in params.items())
+
+
 def train_arff(ds: Dataset, relation: str = "clickswarm-train") -> str:
     lines = [f"@relation {relation}", ""]
-    lines += [f"@attribute {f} numeric" for f in FEATURES]
+    lines += [f"@attribute {f} numeric" for f in ds.features.features]
     lines += ["@attribute clicked {" + ",".join(CLASSES) + "}", "", "@data"]
     for row, label in zip(ds.X.tolist(), ds.y.tolist(), strict=True):
         lines.append(",".join(repr(float(v)) for v in row) + "," + CLASSES[label])
@@ -195,9 +220,9 @@ def range_png(ds: Dataset, path: Path, title: str) -> None:
 
     fig, ax = plt.subplots(figsize=(9, 3.5), dpi=100)
     idx = np.arange(len(ds))
-    ax.plot(idx, ds.X[:, 0], color="0.6", lw=0.8, label="range")
+    ax.plot(idx, ds.range_cm, color="0.6", lw=0.8, label="range")
     act = ds.y == 1
-    ax.scatter(idx[act], ds.X[act, 0], s=28, facecolors="none", edgecolors="red",
+    ax.scatter(idx[act], ds.range_cm[act], s=28, facecolors="none", edgecolors="red",
                label="action (click)")
     ax.axhline(min_action_range_cm(ds), color="blue", label="minimum action range")
     ax.axhline(FIXED_RANGE_CM, color="0.3", ls="--", lw=0.8, label="fixed policy 35 cm")

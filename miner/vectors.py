@@ -1,9 +1,11 @@
 """State vectors and the balanced training set (the paper's section 3.2).
 
 For every tick and unordered robot pair there are two vectors, one per robot:
-``<range_cm, theta_rad, vx_cmps, vy_cmps, hx_cm, hy_cm, clicked>`` (distance,
+the features of a feature set (:mod:`swarm.features`; the paper's
+``<range_cm, theta_rad, vx_cmps, vy_cmps, hx_cm, hy_cm>`` by default: distance,
 bearing to the other robot in the arena frame, own velocity, own vector to its
-next waypoint, and whether the operator clicked this robot at this tick).
+next waypoint) and ``clicked``, whether the operator clicked this robot at this
+tick. The vectors come from the same function the deployed policy calls.
 
 A click on robot r at tick k gives ONE action vector: r's vector against its
 nearest other robot, the one the click is about. (Labelling r's vectors against
@@ -26,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from miner.game import COLLISION_RANGE_M, Game
-from swarm.tree import FEATURES
+from swarm.features import DEFAULT_SET, FEATURE_SETS, Body, FeatureSet, feature_set
 
 log = logging.getLogger(__name__)
 
@@ -35,9 +37,10 @@ NO_CLICK_PER_CLICK = 2
 
 @dataclass
 class Dataset:
-    """A training set: rows of ``FEATURES``, label 1 = action (click), and where each came from."""
+    """A training set: rows of a feature set's features, label 1 = action (click), and where
+    each came from."""
 
-    X: np.ndarray            # (n, 6) float64
+    X: np.ndarray            # (n, features) float64
     y: np.ndarray            # (n,) int 0/1
     game: np.ndarray         # (n,) index into sources
     seq: np.ndarray          # (n,) tick number
@@ -47,28 +50,40 @@ class Dataset:
     sources: list[str]
     candidates: int = 0      # state vectors built (all ticks, all pairs) before balancing
     clicks: int = 0          # clicks that gave at least one action vector
+    feature_set: str = DEFAULT_SET
+
+    @property
+    def features(self) -> FeatureSet:
+        return feature_set(self.feature_set)
+
+    @property
+    def range_cm(self) -> np.ndarray:
+        return self.X[:, self.features.features.index("range_cm")]
 
     def __len__(self) -> int:
         return len(self.y)
 
 
-def pair_vectors(game: Game) -> tuple[np.ndarray, np.ndarray, list[tuple[int, int]]]:
-    """All state vectors of a game: X (T, P, 6) and valid (T, P) over ordered pairs."""
+def _bodies(game: Game, idx: np.ndarray) -> Body:
+    pos, vel, wp = game.pos_m[:, idx], game.vel_mps[:, idx], game.wp_m[:, idx]
+    return Body(pos[..., 0], pos[..., 1], vel[..., 0], vel[..., 1], wp[..., 0], wp[..., 1],
+                game.mode[:, idx])
+
+
+def pair_vectors(game: Game, fs: FeatureSet = FEATURE_SETS[DEFAULT_SET]
+                 ) -> tuple[np.ndarray, np.ndarray, list[tuple[int, int]]]:
+    """All state vectors of a game: X (T, P, features) and valid (T, P) over ordered pairs."""
     R = len(game.robots)
     pairs = [(r, o) for r in range(R) for o in range(R) if o != r]
     T = len(game.seq)
     if not pairs:
-        return np.zeros((T, 0, len(FEATURES))), np.zeros((T, 0), dtype=bool), pairs
+        return np.zeros((T, 0, len(fs.features))), np.zeros((T, 0), dtype=bool), pairs
     r_idx = np.array([p[0] for p in pairs])
     o_idx = np.array([p[1] for p in pairs])
-    own, other = game.pos_m[:, r_idx], game.pos_m[:, o_idx]
-    d = other - own
-    X = np.empty((T, len(pairs), len(FEATURES)))
-    X[..., 0] = 100.0 * np.hypot(d[..., 0], d[..., 1])
-    X[..., 1] = np.arctan2(d[..., 1], d[..., 0])
-    X[..., 2:4] = 100.0 * game.vel_mps[:, r_idx]
-    X[..., 4:6] = 100.0 * (game.wp_m[:, r_idx] - own)
-    valid = game.have[:, r_idx] & game.have[:, o_idx] & (X[..., 0] >= 100.0 * COLLISION_RANGE_M)
+    X = fs.vector(_bodies(game, r_idx), _bodies(game, o_idx))
+    d = game.pos_m[:, o_idx] - game.pos_m[:, r_idx]
+    apart_cm = 100.0 * np.hypot(d[..., 0], d[..., 1])
+    valid = game.have[:, r_idx] & game.have[:, o_idx] & (apart_cm >= 100.0 * COLLISION_RANGE_M)
     for i, a, b in game.collisions:
         for p, (r, o) in enumerate(pairs):
             if {r, o} == {a, b}:
@@ -78,11 +93,13 @@ def pair_vectors(game: Game) -> tuple[np.ndarray, np.ndarray, list[tuple[int, in
     return X, valid, pairs
 
 
-def training_set(games: Sequence[Game], operator: str | None = None) -> Dataset:
+def training_set(games: Sequence[Game], operator: str | None = None,
+                 features: str = DEFAULT_SET) -> Dataset:
     """The balanced training set of ``games`` for one operator's clicks (None: everyone's)."""
-    parts = [_game_rows(g, k, operator) for k, g in enumerate(games)]
+    fs = feature_set(features)
+    parts = [_game_rows(g, k, operator, fs) for k, g in enumerate(games)]
     rows = [r for part in parts for r in part[0]]
-    X = np.array([r[0] for r in rows], dtype=np.float64).reshape(-1, len(FEATURES))
+    X = np.array([r[0] for r in rows], dtype=np.float64).reshape(-1, len(fs.features))
     return Dataset(
         X=X, y=np.array([r[1] for r in rows], dtype=np.int64),
         game=np.array([r[2] for r in rows], dtype=np.int64),
@@ -90,11 +107,14 @@ def training_set(games: Sequence[Game], operator: str | None = None) -> Dataset:
         t_s=np.array([r[4] for r in rows], dtype=np.float64),
         robot=[r[5] for r in rows], other=[r[6] for r in rows],
         sources=[g.source for g in games],
-        candidates=sum(p[1] for p in parts), clicks=sum(p[2] for p in parts))
+        candidates=sum(p[1] for p in parts), clicks=sum(p[2] for p in parts),
+        feature_set=fs.name)
 
 
-def _game_rows(game: Game, k: int, operator: str | None) -> tuple[list[tuple], int, int]:
-    X, valid, pairs = pair_vectors(game)
+def _game_rows(game: Game, k: int, operator: str | None,
+               fs: FeatureSet) -> tuple[list[tuple], int, int]:
+    X, valid, pairs = pair_vectors(game, fs)
+    rng = X[..., fs.features.index("range_cm")]
     by_robot: dict[int, list[int]] = {}
     for p, (r, _) in enumerate(pairs):
         by_robot.setdefault(r, []).append(p)
@@ -109,7 +129,7 @@ def _game_rows(game: Game, k: int, operator: str | None) -> tuple[list[tuple], i
         near = [p for p in by_robot.get(r, []) if valid[i, p]]
         if near:
             clicks += 1
-            picked.append((i, min(near, key=lambda p: X[i, p, 0]), 1))
+            picked.append((i, min(near, key=lambda p: rng[i, p]), 1))
     r_of_pair = np.array([r for r, _ in pairs], dtype=np.int64)
     free = valid & ~clicked_any[:, r_of_pair] if pairs else valid
     cand = np.flatnonzero(free.ravel())            # (tick, pair) in time order

@@ -1,22 +1,159 @@
-"""The paper's state vector (section 3.2), one definition for miner and agents.
+"""The features a mined tree sees: one definition for the miner and the agents.
 
-For a robot and one other robot: ``<range_cm, theta_rad, vx_cmps, vy_cmps,
-hx_cm, hy_cm>``: the distance to the other robot, the bearing to it in the
-arena frame, the robot's own velocity, and its own vector to its next waypoint.
-The miner adds the label ``clicked``.
+A state vector describes one robot (``own``) against one other robot
+(``other``); the miner labels it with ``clicked`` (section 3.2), the deployed
+policy asks the tree about it (section 3.3). Both call :meth:`FeatureSet.vector`
+here, on numpy arrays (the miner, all ticks and pairs at once) or on floats (an
+agent, one neighbour), so what was learned and what is deployed agree.
+
+Two sets, chosen with ``clickswarm mine --features``:
+
+- ``paper`` (default), the paper's section 3.2: ``<range_cm, theta_rad,
+  vx_cmps, vy_cmps, hx_cm, hy_cm>``: the distance to the other robot, the
+  bearing to it in the arena frame, this robot's velocity, and its vector to
+  its next waypoint.
+- ``relative``: what a player watching from above sees of the pair:
+  ``<range_cm, bearing_rad, closing_cmps, tca_s, dca_cm, other_mode>``: the
+  distance, the bearing to the other robot relative to this robot's heading
+  (its course to its next waypoint), the closing speed, the time and distance
+  of closest approach if both keep their velocities (within ``HORIZON_S``), and
+  the other robot's mode. This robot's velocity is the one it would have if it
+  went (top speed toward its next waypoint, zero once done), so pausing the
+  robot does not change its own vector; the other's is the one it has.
+
+Modes are coded by their index in ``MODES`` (moving 0, paused 1, idle 2,
+done 3, lost 4).
 """
 
 from __future__ import annotations
 
-import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
 
-FEATURES = ("range_cm", "theta_rad", "vx_cmps", "vy_cmps", "hx_cm", "hy_cm")
+import numpy as np
+
+from swarm.arena import TOP_SPEED_MPS
+
+MODES = ("moving", "paused", "idle", "done", "lost")
+HORIZON_S = 10.0
+DEFAULT_SET = "paper"
+
+
+@dataclass(frozen=True)
+class Body:
+    """A robot as the features need it; every field a float or an array of one shape."""
+
+    x_m: Any
+    y_m: Any
+    vx_mps: Any            # measured velocity
+    vy_mps: Any
+    wx_m: Any              # next waypoint (the position itself when there is none)
+    wy_m: Any
+    mode: Any = 0          # index into MODES
+
+    def intended_velocity(self) -> tuple[Any, Any]:
+        """Top speed toward the next waypoint while moving or paused, else zero."""
+        hx, hy = self.wx_m - self.x_m, self.wy_m - self.y_m
+        norm = np.hypot(hx, hy)
+        scale = np.where((norm > 1e-9) & (np.asarray(self.mode) <= 1),
+                         TOP_SPEED_MPS / np.maximum(norm, 1e-9), 0.0)
+        return hx * scale, hy * scale
+
+
+def closest_approach(px: Any, py: Any, vx: Any, vy: Any, horizon_s: float) -> tuple[Any, Any]:
+    """(time, distance) of closest approach, within [0, horizon_s], for relative
+    position (px, py) and relative velocity (vx, vy) held constant."""
+    vv = vx * vx + vy * vy
+    t = np.clip(-(px * vx + py * vy) / np.maximum(vv, 1e-12), 0.0, horizon_s)
+    return t, np.hypot(px + vx * t, py + vy * t)
+
+
+def _paper(own: Body, other: Body) -> list[Any]:
+    dx, dy = other.x_m - own.x_m, other.y_m - own.y_m
+    return [100.0 * np.hypot(dx, dy), np.arctan2(dy, dx), 100.0 * own.vx_mps,
+            100.0 * own.vy_mps, 100.0 * (own.wx_m - own.x_m), 100.0 * (own.wy_m - own.y_m)]
+
+
+def _relative(own: Body, other: Body) -> list[Any]:
+    dx, dy = other.x_m - own.x_m, other.y_m - own.y_m
+    ux, uy = own.intended_velocity()
+    rvx, rvy = other.vx_mps - ux, other.vy_mps - uy
+    rng = np.hypot(dx, dy)
+    heading = np.arctan2(own.wy_m - own.y_m, own.wx_m - own.x_m)
+    bearing = np.angle(np.exp(1j * (np.arctan2(dy, dx) - heading)))
+    closing = -(dx * rvx + dy * rvy) / np.maximum(rng, 1e-9)
+    tca, dca = closest_approach(dx, dy, rvx, rvy, HORIZON_S)
+    return [100.0 * rng, bearing, 100.0 * closing, tca, 100.0 * dca,
+            np.asarray(other.mode, dtype=np.float64)]
+
+
+@dataclass(frozen=True)
+class FeatureSet:
+    """Named features with units and descriptions, and the function that computes them."""
+
+    name: str
+    features: tuple[str, ...]
+    units: dict[str, str]
+    descriptions: dict[str, str]
+    compute: Callable[[Body, Body], list[Any]]
+
+    def vector(self, own: Body, other: Body) -> np.ndarray:
+        """The features of ``own`` against ``other``, stacked on the last axis."""
+        return np.stack(np.broadcast_arrays(*self.compute(own, other)), axis=-1)
+
+
+FEATURE_SETS: dict[str, FeatureSet] = {fs.name: fs for fs in (
+    FeatureSet("paper", ("range_cm", "theta_rad", "vx_cmps", "vy_cmps", "hx_cm", "hy_cm"),
+               {"range_cm": "cm", "theta_rad": "rad", "vx_cmps": "cm/s", "vy_cmps": "cm/s",
+                "hx_cm": "cm", "hy_cm": "cm"},
+               {"range_cm": "distance between the two robots",
+                "theta_rad": "bearing from this robot to the other, arena frame, atan2(dy, dx)",
+                "vx_cmps": "this robot's velocity, x",
+                "vy_cmps": "this robot's velocity, y",
+                "hx_cm": "this robot's vector to its next waypoint, x (waypoint - position)",
+                "hy_cm": "this robot's vector to its next waypoint, y (waypoint - position)"},
+               _paper),
+    FeatureSet("relative", ("range_cm", "bearing_rad", "closing_cmps", "tca_s", "dca_cm",
+                            "other_mode"),
+               {"range_cm": "cm", "bearing_rad": "rad", "closing_cmps": "cm/s", "tca_s": "s",
+                "dca_cm": "cm", "other_mode": "code"},
+               {"range_cm": "distance between the two robots",
+                "bearing_rad": "bearing to the other robot relative to this robot's heading "
+                               "(its course to its next waypoint), -pi..pi, left positive",
+                "closing_cmps": "closing speed, positive when approaching (this robot at "
+                                "top speed on its course, the other as it moves)",
+                "tca_s": f"time of closest approach at constant velocities, 0..{HORIZON_S:g}",
+                "dca_cm": "distance of closest approach at constant velocities",
+                "other_mode": "the other robot's mode: " + ", ".join(
+                    f"{i} {m}" for i, m in enumerate(MODES))},
+               _relative),
+)}
+FEATURES = FEATURE_SETS[DEFAULT_SET].features
+
+
+def feature_set(name: str) -> FeatureSet:
+    """The feature set called ``name``; ValueError names the known ones."""
+    try:
+        return FEATURE_SETS[name]
+    except KeyError:
+        raise ValueError(f"feature set {name!r} unknown; expected one of "
+                         f"{', '.join(FEATURE_SETS)}") from None
+
+
+def mode_code(mode: str) -> int:
+    return MODES.index(mode) if mode in MODES else 0
 
 
 def state_vector(x_m: float, y_m: float, vx_mps: float, vy_mps: float,
                  wp: tuple[float, float] | None, other_x_m: float,
-                 other_y_m: float) -> tuple[float, float, float, float, float, float]:
-    dx, dy = other_x_m - x_m, other_y_m - y_m
-    hx, hy = (0.0, 0.0) if wp is None else (wp[0] - x_m, wp[1] - y_m)
-    return (100.0 * math.hypot(dx, dy), math.atan2(dy, dx), 100.0 * vx_mps, 100.0 * vy_mps,
-            100.0 * hx, 100.0 * hy)
+                 other_y_m: float) -> tuple[float, ...]:
+    """The paper's vector of one robot against one other (scalars)."""
+    wx, wy = (x_m, y_m) if wp is None else wp
+    own = Body(x_m, y_m, vx_mps, vy_mps, wx, wy)
+    other = Body(other_x_m, other_y_m, 0.0, 0.0, other_x_m, other_y_m)
+    return tuple(float(v) for v in FEATURE_SETS["paper"].vector(own, other))
+
+
+__all__ = ["FEATURES", "FEATURE_SETS", "HORIZON_S", "MODES", "Body", "FeatureSet",
+           "closest_approach", "feature_set", "mode_code", "state_vector"]

@@ -6,8 +6,8 @@ is the dependency-free model of that tree (standard library and
 :mod:`swarm.features`), in the runtime's layer so that the runtime
 (``swarm.policies.mined``), the miner and ``deploy`` all import it downward: it
 validates a policy file written by the miner (``clickswarm mine``) and answers, for one
-state vector ``<range_cm, theta_rad, vx_cmps, vy_cmps, hx_cm, hy_cm>`` of the
-paper's section 3.2, whether the operator would have clicked.
+state vector (the paper's section 3.2, or the ``relative`` set: the file names
+its feature set, :mod:`swarm.features`), whether the operator would have clicked.
 
 Exactness: scikit-learn casts inputs to float32 before comparing
 ``x[feature] <= threshold`` (threshold float64), so :meth:`MinedTree.predict`
@@ -25,20 +25,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from swarm.features import FEATURES, state_vector
+from swarm.features import DEFAULT_SET, FEATURE_SETS, FeatureSet, feature_set
 
-__all__ = ["CLASSES", "FEATURES", "MinedTree", "state_vector"]
+__all__ = ["CLASSES", "MinedTree"]
 
-UNITS: dict[str, str] = {"range_cm": "cm", "theta_rad": "rad", "vx_cmps": "cm/s",
-                         "vy_cmps": "cm/s", "hx_cm": "cm", "hy_cm": "cm"}
-DESCRIPTIONS: dict[str, str] = {
-    "range_cm": "distance between the two robots",
-    "theta_rad": "bearing from this robot to the other, arena frame, atan2(dy, dx)",
-    "vx_cmps": "this robot's velocity, x",
-    "vy_cmps": "this robot's velocity, y",
-    "hx_cm": "this robot's vector to its next waypoint, x (waypoint - position)",
-    "hy_cm": "this robot's vector to its next waypoint, y (waypoint - position)",
-}
 CLASSES: tuple[str, str] = ("no_action", "action")
 FORMAT = "clickswarm-policy"
 FORMAT_VERSION = 1
@@ -57,7 +47,13 @@ class MinedTree:
     threshold: tuple[float, ...]
     leaf_class: tuple[int, ...]
     counts: tuple[tuple[float, ...], ...]
+    feature_set: str = DEFAULT_SET
     source: str = ""
+
+    @property
+    def features_of(self) -> FeatureSet:
+        """The feature set the tree was mined on (its vectors come from there)."""
+        return FEATURE_SETS[self.feature_set]
 
     @property
     def node_count(self) -> int:
@@ -106,7 +102,7 @@ class MinedTree:
             raise ValueError(f"{where}: expected a JSON object, got {type(doc).__name__}")
         if doc.get("format") != FORMAT:
             raise ValueError(f"{where}: format is {doc.get('format')!r}, expected {FORMAT!r}")
-        names = _feature_names(doc.get("features"), where)
+        fs = _feature_set(doc, where)
         classes = tuple(doc.get("classes") or ())
         if classes != CLASSES:
             raise ValueError(f"{where}: classes are {list(classes)}, expected {list(CLASSES)}")
@@ -124,27 +120,38 @@ class MinedTree:
             if len(value) != n:
                 raise ValueError(f"{where}: tree array {key!r} has {len(value)} entries, "
                                  f"expected {n} (one per node)")
-        return _checked(cls, arrays, names, classes, where, source)
+        return _checked(cls, arrays, fs, classes, where, source)
 
 
-def _feature_names(features: Any, where: str) -> tuple[str, ...]:
-    if not isinstance(features, list):
-        raise ValueError(f"{where}: 'features' missing; expected the {len(FEATURES)} features "
-                         "of the state vector")
-    names = tuple(f.get("name") if isinstance(f, dict) else f for f in features)
-    for want in FEATURES:
+def _feature_set(doc: dict, where: str) -> FeatureSet:
+    """The file's feature set (``feature_set``, else the one its names match, else the
+    paper's), checked against its ``features``."""
+    features = doc.get("features")
+    names = tuple(f.get("name") if isinstance(f, dict) else f for f in features) \
+        if isinstance(features, list) else None
+    if "feature_set" in doc:
+        try:
+            fs = feature_set(doc["feature_set"])
+        except ValueError as exc:
+            raise ValueError(f"{where}: {exc}") from None
+    else:
+        fs = next((f for f in FEATURE_SETS.values() if f.features == names),
+                  FEATURE_SETS[DEFAULT_SET])
+    expected = f"expected the {len(fs.features)} features of the {fs.name} state vector"
+    if names is None:
+        raise ValueError(f"{where}: 'features' missing; {expected}")
+    for want in fs.features:
         if want not in names:
-            raise ValueError(f"{where}: feature {want!r} missing; expected the "
-                             f"{len(FEATURES)} features of the state vector")
-    if names != FEATURES:
-        raise ValueError(f"{where}: features are {list(names)}, expected {list(FEATURES)} "
+            raise ValueError(f"{where}: feature {want!r} missing; {expected}")
+    if names != fs.features:
+        raise ValueError(f"{where}: features are {list(names)}, expected {list(fs.features)} "
                          "in this order")
-    return names
+    return fs
 
 
-def _checked(cls: type[MinedTree], arrays: dict[str, list], names: tuple[str, ...],
+def _checked(cls: type[MinedTree], arrays: dict[str, list], fs: FeatureSet,
              classes: tuple[str, ...], where: str, source: str) -> MinedTree:
-    n = len(arrays["children_left"])
+    n, names = len(arrays["children_left"]), fs.features
     left = tuple(int(c) for c in arrays["children_left"])
     right = tuple(int(c) for c in arrays["children_right"])
     feature = tuple(int(f) for f in arrays["feature"])
@@ -168,7 +175,7 @@ def _checked(cls: type[MinedTree], arrays: dict[str, list], names: tuple[str, ..
             raise ValueError(f"{where}: node {i} has threshold {threshold[i]}, expected finite")
     return cls(features=names, classes=classes, children_left=left, children_right=right,
                feature=feature, threshold=threshold, leaf_class=leaf_class, counts=counts,
-               source=source)
+               feature_set=fs.name, source=source)
 
 
 def collapse(tree: MinedTree) -> MinedTree:
@@ -208,13 +215,14 @@ def collapse(tree: MinedTree) -> MinedTree:
     return MinedTree(features=tree.features, classes=tree.classes, children_left=tuple(left),
                      children_right=tuple(right), feature=tuple(feature),
                      threshold=tuple(threshold), leaf_class=tuple(cls), counts=tuple(counts),
-                     source=tree.source)
+                     feature_set=tree.feature_set, source=tree.source)
 
 
 def to_dict(tree: MinedTree) -> dict[str, Any]:
     """The tree as a minimal policy document (loads back with :meth:`MinedTree.from_dict`)."""
-    return {"format": FORMAT, "version": FORMAT_VERSION,
-            "features": [{"name": f, "unit": UNITS[f]} for f in tree.features],
+    units = tree.features_of.units
+    return {"format": FORMAT, "version": FORMAT_VERSION, "feature_set": tree.feature_set,
+            "features": [{"name": f, "unit": units[f]} for f in tree.features],
             "classes": list(tree.classes),
             "tree": {"children_left": list(tree.children_left),
                      "children_right": list(tree.children_right),

@@ -1,36 +1,56 @@
 """``mined:FILE``: the decision tree mined from an operator's clicks (sections 3.3, 4).
 
 Every tick the tree is evaluated on the robot's state vector against each other
-robot (``swarm.features``). What a predicted click does is an option of the
+robot, with the feature set the policy file names (:mod:`swarm.features`, the
+same code the miner used). What a predicted click does is an option of the
 spec, ``mined:FILE`` or ``mined:FILE@MODE``:
 
-- ``hold`` (default): paused while the tree predicts a click for any neighbour;
+- ``hold`` (default): paused while the tree holds it for some neighbour;
 - ``toggle``: as a human click, a predicted click pauses a moving robot and
   resumes a paused one.
+
+Pair arbitration. A click in the training data is about one robot of a pair:
+the player paused that one and let the other go. Deployed on every robot, both
+trees may fire for the same pair, and two robots that each hold for the other
+never move. So a pair gets one pause: this robot evaluates the tree for the
+pair from both sides (its own vector against the neighbour, and the
+neighbour's against it, from the neighbour's pose, velocity, waypoint and
+mode on the bus) and holds only if its own side fires and either the other
+side does not, or both do and this robot comes second in the right-of-way
+order of ``fixed`` (the lower robot id goes first). A neighbour that is
+already paused has given way (to this robot or another) and does not hold
+this robot; nor does a parked one (done, lost, idle: the planner routes
+around it).
 
 Either way a state is kept at least ``DWELL_S`` against chattering. Under the
 tree sits one fixed safety rule, because a tree mined from a few games can miss
 a case its player never met: the robot never drives toward an active robot
 closer than ``GUARD_M`` (it pauses; facing a paused robot, the lower id plans
-around it instead). Against
-deadlock: parked robots (done or lost) are left to the planner, which routes
-around them; a neighbour that is itself paused by its policy and has a higher
-id does not hold this robot (the lower id goes first); and a pause never lasts
-more than ``MAX_PAUSE_S`` (then the robot goes for ``DWELL_S``).
+around it instead). No other hand rule sits on top of the tree.
 """
 
 from __future__ import annotations
 
 from swarm.arena import TOP_SPEED_MPS
 from swarm.auction import robot_order
-from swarm.features import state_vector
+from swarm.features import Body, mode_code
 from swarm.policies import Decision, Neighbour, Observation, register
 from swarm.tree import MinedTree
 
 DWELL_S = 1.0
-MAX_PAUSE_S = 5.0
 GUARD_M = 0.25
 MODES = ("hold", "toggle")
+
+
+def own_body(obs: Observation) -> Body:
+    wx, wy = obs.waypoint if obs.waypoint is not None else (obs.x_m, obs.y_m)
+    return Body(obs.x_m, obs.y_m, obs.vx_mps, obs.vy_mps, wx, wy,
+                mode_code("paused" if obs.paused else "moving"))
+
+
+def neighbour_body(n: Neighbour) -> Body:
+    wx, wy = n.wp if n.wp is not None else (n.x_m, n.y_m)
+    return Body(n.x_m, n.y_m, n.vx_mps, n.vy_mps, wx, wy, mode_code(n.mode))
 
 
 class MinedPolicy:
@@ -41,6 +61,7 @@ class MinedPolicy:
             raise ValueError(f"policy mined:{spec}: mode {mode!r}; expected one of {MODES}")
         self.name = f"mined:{spec}"
         self.tree = MinedTree.load(path)
+        self.features = self.tree.features_of
         self.mode = mode
         self.reset()
 
@@ -48,17 +69,22 @@ class MinedPolicy:
         self.paused = False
         self.since_s = -DWELL_S
 
-    def _counts(self, obs: Observation, n: Neighbour) -> bool:
-        if n.mode in ("done", "lost", "idle"):
+    def fires(self, own: Body, other: Body) -> bool:
+        """The tree's verdict for ``own`` against ``other``: would the player click ``own``?"""
+        return self.tree.predict(self.features.vector(own, other))
+
+    def holds(self, obs: Observation, me: Body, n: Neighbour) -> bool:
+        """The pair arbitration: does the pair (this robot, n) make this robot wait?"""
+        if n.mode != "moving":
+            return False          # paused: it gave way already; parked: planned around
+        them = neighbour_body(n)
+        if not self.fires(me, them):
             return False
-        yields_to_me = n.mode == "paused" and n.paused_by == "policy" and \
-            robot_order(obs.robot) < robot_order(n.robot)
-        return not yields_to_me
+        return not self.fires(them, me) or robot_order(obs.robot) > robot_order(n.robot)
 
     def _clicks(self, obs: Observation) -> bool:
-        return any(self.tree.predict(state_vector(obs.x_m, obs.y_m, obs.vx_mps, obs.vy_mps,
-                                                  obs.waypoint, n.x_m, n.y_m))
-                   for n in obs.others.values() if self._counts(obs, n))
+        me = own_body(obs)
+        return any(self.holds(obs, me, n) for n in obs.others.values())
 
     def _guard(self, obs: Observation) -> Decision | None:
         """The safety rule: None when clear, else pause or go around a paused robot."""
@@ -85,10 +111,7 @@ class MinedPolicy:
         return self._guard(obs) or decision
 
     def _tree_decision(self, obs: Observation) -> Decision:
-        held = obs.t_s - self.since_s
-        if self.paused and held >= MAX_PAUSE_S:
-            self.paused, self.since_s = False, obs.t_s
-        elif held >= DWELL_S:
+        if obs.t_s - self.since_s >= DWELL_S:
             click = self._clicks(obs)
             want = (not self.paused) if (self.mode == "toggle" and click) else \
                 self.paused if self.mode == "toggle" else click
