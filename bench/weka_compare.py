@@ -1,11 +1,14 @@
-"""WEKA 3.6 J48 (C4.5, as the paper used) vs our pruned entropy tree on the same train.arff.
+"""WEKA J48 (C4.5, as the paper used) vs our tree (miner.train) on the same train.arff files.
 
-Runs ``java -cp weka.jar weka.classifiers.trees.J48 -t train.arff -x 10`` (stratified
-10-fold cross-validation, J48's default confidence 0.25 and 2 instances per
-leaf) and our miner.train.fit on the very rows of the ARFF file; prints both
-cross-validated accuracies and both times. Without java or weka.jar it says so
-and exits 0. Usage: ``python bench/weka_compare.py [train.arff]`` (default: a
-training set mined from synthetic games).
+For each ARFF file: ``java -cp weka.jar weka.classifiers.trees.J48 -t train.arff -x 10``
+(WEKA's stratified 10-fold cross-validation, J48's defaults: confidence 0.25,
+2 instances per leaf) against our miner.train.fit on the very rows of the file
+(our stratified 10-fold CV); then, as the fold split alone moves a figure on a
+hundred rows by a point or more, J48 again on OUR ten folds (``-t`` fold
+train, ``-T`` fold test), so both learners see identical splits. One line per
+file with the differences. Without java or weka.jar it says so and exits 0.
+Usage: ``python bench/weka_compare.py [train.arff ...]`` (default: a training
+set mined from synthetic games).
 """
 
 from __future__ import annotations
@@ -60,6 +63,31 @@ def run_j48(arff: Path, folds: int = 10) -> tuple[float, float]:
     return float(match.group(1)), took
 
 
+def j48_on_our_folds(arff: Path, folds: int = 10) -> float:
+    """J48's accuracy (%) on the stratified folds miner.train.fit uses."""
+    from sklearn.model_selection import StratifiedKFold
+
+    from miner.train import SEED
+
+    java, jar = find_weka() or ("", "")
+    head, data = arff.read_text().split("@data", 1)
+    rows = data.split()
+    _, y = read_arff(arff)
+    correct = 0
+    with tempfile.TemporaryDirectory() as tmp:
+        train, test = Path(tmp) / "train.arff", Path(tmp) / "test.arff"
+        split = StratifiedKFold(folds, shuffle=True, random_state=SEED + 1)
+        for tr, te in split.split(np.zeros(len(y)), y):
+            for path, idx in ((train, tr), (test, te)):
+                path.write_text(head + "@data\n" + "\n".join(rows[i] for i in idx) + "\n")
+            out = subprocess.run([java, "-Xmx512m", "-cp", jar, "weka.classifiers.trees.J48",
+                                  "-t", str(train), "-T", str(test)], capture_output=True,
+                                 text=True, check=True, timeout=300).stdout
+            found = re.findall(r"Correctly Classified Instances\s+(\d+)", out)
+            correct += int(found[-1])
+    return 100.0 * correct / len(y)
+
+
 def ours(arff: Path, folds: int = 10) -> tuple[float, float]:
     from miner.train import fit
 
@@ -81,25 +109,37 @@ def synthetic_arff(directory: Path) -> Path:
     return path
 
 
-def main(arff: Path | None) -> int:
+def compare(path: Path, label: str) -> float:
+    """Print one file's figures; returns ours minus J48 (J48's own CV)."""
+    w_acc, w_t = run_j48(path)
+    o_acc, o_t = ours(path)
+    same = j48_on_our_folds(path)
+    n = len(read_arff(path)[1])
+    print(f"{label}: {n} instances")
+    print(f"  WEKA J48 (-C 0.25 -M 2), its 10-fold CV: {w_acc:6.2f} %  in {w_t:5.2f} s "
+          "(incl. JVM start)")
+    print(f"  ours (entropy, pruned as C4.5), 10-fold: {o_acc:6.2f} %  in {o_t:5.2f} s")
+    print(f"  WEKA J48 on our 10 folds:                {same:6.2f} %")
+    print(f"  difference: {o_acc - w_acc:+.2f} points against J48's CV, "
+          f"{o_acc - same:+.2f} on the same folds")
+    return o_acc - w_acc
+
+
+def main(arffs: list[Path]) -> int:
     if find_weka() is None:
         print("WEKA comparison skipped: java or /usr/share/java/weka*.jar not found "
               "(apt-get install weka)")
         return 0
     with tempfile.TemporaryDirectory() as tmp:
-        path = arff or synthetic_arff(Path(tmp))
-        w_acc, w_t = run_j48(path)
-        o_acc, o_t = ours(path)
-        n = len(read_arff(path)[1])
-    print(f"{'synthetic ' if arff is None else ''}{path.name}: {n} instances")
-    print(f"WEKA J48 (-C 0.25 -M 2), 10-fold CV: {w_acc:6.2f} %  in {w_t:5.2f} s (incl. JVM start)")
-    print(f"ours (entropy, CV-pruned), 10-fold:  {o_acc:6.2f} %  in {o_t:5.2f} s")
-    print(f"difference: {o_acc - w_acc:+.2f} points")
+        todo = [(p, str(p)) for p in arffs] or [(synthetic_arff(Path(tmp)), "synthetic")]
+        diffs = [compare(path, label) for path, label in todo]
+    print(f"worst difference against J48's CV: {min(diffs):+.2f} points over {len(diffs)} "
+          "file(s)")
     return 0
 
 
 if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("arff", nargs="?", type=Path)
+    p.add_argument("arff", nargs="*", type=Path)
     logging.basicConfig(level=logging.WARNING)
     sys.exit(main(p.parse_args().arff))

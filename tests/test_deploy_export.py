@@ -23,11 +23,11 @@ from swarm.tree import MinedTree, collapse
 GOLDEN = Path(__file__).parent / "golden"
 
 
-@pytest.fixture(scope="module")
-def mined():
+@pytest.fixture(scope="module", params=["paper", "relative"])
+def mined(request):
     games = [game_from_messages(game_stream("ranger", ticks=1500, seed=s), source=f"synth{s}")
              for s in (3, 4)]
-    ds = training_set(games)
+    ds = training_set(games, features=request.param)
     result = fit(ds.X, ds.y)
     doc = json.loads(json.dumps(policy_doc(result, ds, [Source("synth")], "scripted:ranger")))
     return ds, result, MinedTree.from_dict(doc, source="synth")
@@ -133,6 +133,8 @@ def check_golden(name: str, text: str) -> None:
 
 
 def test_exported_code_golden(mined):
+    if mined[0].feature_set != "paper":
+        pytest.skip("the golden files are of the paper's feature set")
     _, _, tree = mined
     check_golden("policy_ranger.py", to_python(tree, origin="synth-ranger.json"))
     check_golden("policy_ranger.c", to_c(tree, origin="synth-ranger.json"))
@@ -205,3 +207,11 @@ def test_float32_rounding_decides_at_the_threshold(tmp_path):
     out = subprocess.run([str(exe)], input=x.astype("<f8").tobytes(), capture_output=True,
                          check=True).stdout
     assert out == b"1"
+
+
+def test_json_export_keeps_the_feature_set(mined):
+    ds, _, tree = mined
+    back = MinedTree.from_dict(json.loads(export(tree, "json").code))
+    assert (back.feature_set, back.features) == (ds.feature_set, ds.features.features)
+    X = rows(ds, mined[1], n=500)
+    assert [back.predict(x) for x in X] == [tree.predict(x) for x in X]

@@ -22,13 +22,15 @@ def tree_file(tmp_path_factory):
     """A small mined policy file: click when another robot is nearer than 30 cm."""
     from sklearn.tree import DecisionTreeClassifier
 
-    from swarm.tree import CLASSES, FORMAT, UNITS, MinedTree
+    from swarm.features import FEATURE_SETS
+    from swarm.tree import CLASSES, FORMAT, MinedTree
 
     rng = np.random.default_rng(0)
     X = rng.uniform([0, -3.2, -12, -12, -100, -100], [200, 3.2, 12, 12, 100, 100], (400, 6))
     y = (X[:, 0] < 30).astype(int)
     t = DecisionTreeClassifier(criterion="entropy", max_depth=3, random_state=0).fit(X, y).tree_
-    doc = {"format": FORMAT, "features": [{"name": f, "unit": u} for f, u in UNITS.items()],
+    units = FEATURE_SETS["paper"].units
+    doc = {"format": FORMAT, "features": [{"name": f, "unit": u} for f, u in units.items()],
            "classes": list(CLASSES),
            "tree": {"children_left": t.children_left.tolist(),
                     "children_right": t.children_right.tolist(),
@@ -94,6 +96,22 @@ def test_engineered_policies_pause_for_an_oncoming_robot(name):
     higher = policies.make(name)
     other = {"r0": Neighbour("r0", 1.25, 0.8, -0.12, 0.0, 0.0, "moving", "", (0.5, 0.8))}
     assert not all(higher.decide(observation(k * 0.1, other)).go for k in range(3))
+
+
+def test_mined_pair_arbitration_one_pause_per_pair(tree_file):
+    """Both trees fire (28 cm apart, the tree clicks under 30 cm): only the higher id waits,
+    and a neighbour that has given way does not hold the other."""
+    low, high = policies.make(f"mined:{tree_file}"), policies.make(f"mined:{tree_file}")
+    r2 = {"r2": Neighbour("r2", 1.28, 0.8, -0.12, 0.0, 0.0, "moving", "", (0.5, 0.8))}
+    r1 = {"r1": Neighbour("r1", 1.0, 0.8, 0.12, 0.0, 0.0, "moving", "", (2.0, 0.8))}
+    seen_by_r2 = dict(robot="r2", x_m=1.28, vx_mps=-0.12, waypoint=(0.5, 0.8), goal=(0.5, 0.8))
+    assert [low.decide(observation(k * 0.1, r2)).go for k in range(3)] == [True] * 3
+    assert [high.decide(observation(k * 0.1, r1, **seen_by_r2)).go for k in range(3)] == \
+        [False] * 3
+    gave_way = {"r2": Neighbour("r2", 1.28, 0.8, 0.0, 0.0, 0.0, "paused", "policy", (0.5, 0.8))}
+    assert policies.make(f"mined:{tree_file}").decide(observation(0.0, gave_way)).go
+    far = {"r2": Neighbour("r2", 1.5, 0.8, -0.12, 0.0, 0.0, "moving", "", (0.5, 0.8))}
+    assert policies.make(f"mined:{tree_file}").decide(observation(0.0, far)).go
 
 
 def test_unknown_policy_names_the_choices():
