@@ -71,7 +71,7 @@ class MinedPolicy:
 
     def fires(self, own: Body, other: Body) -> bool:
         """The tree's verdict for ``own`` against ``other``: would the player click ``own``?"""
-        return self.tree.predict(self.features.vector(own, other))
+        return self.tree.predict(self.features.vector(own, other).tolist())
 
     def holds(self, obs: Observation, me: Body, n: Neighbour) -> bool:
         """The pair arbitration: does the pair (this robot, n) make this robot wait?"""
