@@ -27,6 +27,7 @@ from miner.game import Game, game_from_messages
 from miner.report import Source, sha256_file, write_outputs
 from miner.train import FOLDS, fit
 from miner.vectors import training_set
+from swarm.features import DEFAULT_SET, feature_set
 
 if TYPE_CHECKING:
     from swarm.messages import Message
@@ -106,14 +107,14 @@ def operator_dir(name: str) -> str:
 
 def mine_games(games: Sequence[Game], sources: Sequence[Source], out: Path,
                by_operator: bool = False, folds: int = FOLDS,
-               skipped: Sequence[Source] = ()) -> list[Mined]:
+               skipped: Sequence[Source] = (), features: str = DEFAULT_SET) -> list[Mined]:
     """Mine games that hold clicks; ``skipped`` (recordings without) are listed in the report."""
     groups: list[str | None] = [None]
     if by_operator:
         groups = sorted({op for g in games for op in g.operators})  # type: ignore[assignment]
     mined = []
     for operator in groups:
-        ds = training_set(games, operator)
+        ds = training_set(games, operator, features)
         if len(ds) == 0:
             raise ValueError(f"operator {operator or 'all'}: no usable clicks (all in "
                              "collision states or without poses)")
@@ -127,7 +128,7 @@ def mine_games(games: Sequence[Game], sources: Sequence[Source], out: Path,
 
 
 def mine_files(paths: Sequence[str | Path], out: Path, by_operator: bool = False,
-               folds: int = FOLDS,
+               folds: int = FOLDS, features: str = DEFAULT_SET,
                progress: Callable[[int, int, Path, Game], None] | None = None) -> list[Mined]:
     """Mine recordings into ``out`` (one policy, or one per operator under ``out/<operator>``).
 
@@ -136,6 +137,7 @@ def mine_files(paths: Sequence[str | Path], out: Path, by_operator: bool = False
     nothing to mine (ValueError)."""
     if not paths:
         raise ValueError("no recordings given; expected one or more FILE.rrd")
+    feature_set(features)
     games, sources, skipped = [], [], []
     for i, p in enumerate(paths):
         game, source = load_game(Path(p))
@@ -154,4 +156,4 @@ def mine_files(paths: Sequence[str | Path], out: Path, by_operator: bool = False
     for source in skipped:
         log.warning("%s; skipped", no_clicks(source))
     return mine_games(games, sources, out, by_operator=by_operator, folds=folds,
-                      skipped=skipped)
+                      skipped=skipped, features=features)
