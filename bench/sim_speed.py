@@ -1,53 +1,80 @@
-"""Simulation speed: real-time factor of lockstep games by team size, against a
-bare lockstep exchange run side by side.
+"""Simulation speed: real-time factor of lockstep games by team size, against two
+baselines run in the same invocation.
 
-For 3, 6 and 12 robots (one process each, through a Python router) it plays
-configuration A with ``--policy none`` and prints sim seconds per wall second
-and ticks per second; the baseline is the same topology with no game logic
-(world publishes Tick, every agent answers with a RobotState, next tick), so
-the ratio says how much of the bare exchange the game logic leaves.
+For each size (default 3, 12, 24 and 48 robots, one process each, through a
+Python router) it plays a game (``--config A --policy none`` unless told
+otherwise) and prints game ticks per second and sim seconds per wall second.
+Baselines:
 
-    python bench/sim_speed.py [--ticks 1000] [--sizes 3,6,12]
+- bare: the same topology and the game's message pattern without its logic: the
+  world publishes Tick k and waits for every robot's RobotState of tick k; every
+  bare agent subscribes to what an agent subscribes to (``agent.bus_keys``) and
+  answers each tick with truth, pose and state, through the same ``bus.Inbox``
+  and ``bus.Publishers``. game/bare says how much of the exchange the logic leaves.
+- IR-SIM (``ir-sim``, a one-process Python multi-robot simulator: differential
+  drive, its RVO behaviour, no walls or planner) with as many robots, dt 0.1 s,
+  top speed 0.12 m/s, headless. It is an optional bench dependency
+  (``pip install 'clickswarm[bench]'``); without it that column says so.
+
+    python bench/sim_speed.py [--sizes 3,12,24,48] [--ticks 300] [--config A] [--policy none]
 """
 
 from __future__ import annotations
 
 import argparse
+import logging
 import multiprocessing as mp
+import os
+import subprocess
 import sys
-import threading
+import tempfile
 import time
+from pathlib import Path
 
-from swarm import bus
-from swarm.launch import Children, PlayOptions, free_port, play, wait_port
-from swarm.messages import RobotState, Tick, decode, encode
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from swarm import bus  # noqa: E402
+from swarm.agent import bus_keys  # noqa: E402
+from swarm.launch import Children, PlayOptions, free_port, play, wait_port  # noqa: E402
+from swarm.messages import Pose, RobotState, Tick, decode, encode  # noqa: E402
+
+SESSION = "bench"
+DT_S = 0.1
+TOP_SPEED_MPS = 0.12
 
 
-def _bare_agent(endpoint: str, robot: str, ready) -> None:
-    with bus.open_session(bus.BusOptions(connect=(endpoint,))) as session:
-        keys = bus.Keys("bench")
-        pub = session.declare_publisher(keys.robot(robot, "state"))
-        done = mp.Event()
-
-        def on_tick(sample) -> None:
-            tick = decode(Tick, sample.payload.to_bytes())
-            if tick.seq < 0:
-                done.set()
-                return
-            pub.put(encode(RobotState(robot=robot, seq=tick.seq, t_s=tick.t_s, mode="moving",
-                                      paused_by="", policy="none", goal="p1", remaining_m=1.0)))
-
-        sub = session.declare_subscriber(keys.clock, on_tick)
+def _bare_agent(endpoint: str, robot: str, ready, stop) -> None:
+    keys = bus.Keys(SESSION)
+    publishes, subscribes = bus_keys(keys, robot)
+    with bus.open_session(bus.BusOptions(connect=(endpoint,), session=SESSION)) as session:
+        inbox = bus.Inbox(session)
+        pubs = bus.Publishers(session, publishes)
+        for key in subscribes:
+            inbox.subscribe(key)
+        token = session.liveliness().declare_token(keys.alive("agent", robot))
         ready.set()
-        done.wait(120)
-        del sub
+        while not stop.is_set():
+            item = inbox.get(timeout=0.2)
+            if item is None or item[1] != keys.clock:
+                continue
+            tick = decode(Tick, item[2])
+            pose = Pose(robot=robot, seq=tick.seq, t_s=tick.t_s, x_m=1.0, y_m=1.0, yaw_rad=0.0,
+                        vx_mps=0.0, vy_mps=0.0, source="sim")
+            pubs.put(keys.robot(robot, "truth"), encode(pose))
+            pubs.put(keys.robot(robot, "pose"), encode(pose))
+            pubs.put(keys.robot(robot, "state"), encode(RobotState(
+                robot=robot, seq=tick.seq, t_s=tick.t_s, mode="moving", paused_by="",
+                policy="none", goal="p1", remaining_m=1.0)))
+        token.undeclare()
 
 
 def bare_ticks_per_s(n: int, ticks: int) -> float:
+    """Ticks per second of the bare lockstep exchange with ``n`` agent processes."""
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     children = Children()
     ctx = mp.get_context("spawn")
+    stop = ctx.Event()
     procs = []
     try:
         children.start("router", "router", ["router", "--listen", endpoint])
@@ -55,58 +82,158 @@ def bare_ticks_per_s(n: int, ticks: int) -> float:
         readies = []
         for i in range(n):
             ready = ctx.Event()
-            p = ctx.Process(target=_bare_agent, args=(endpoint, f"r{i + 1}", ready))
+            p = ctx.Process(target=_bare_agent, args=(endpoint, f"r{i + 1}", ready, stop))
             p.start()
             procs.append(p)
             readies.append(ready)
         for r in readies:
-            r.wait(30)
-        with bus.open_session(bus.BusOptions(connect=(endpoint,))) as session:
-            keys = bus.Keys("bench")
-            got: dict[int, int] = {}
-
-
-            cond = threading.Condition()
-
-            def on_state(sample) -> None:
-                s = decode(RobotState, sample.payload.to_bytes())
-                with cond:
-                    got[s.seq] = got.get(s.seq, 0) + 1
-                    cond.notify()
-
-            sub = session.declare_subscriber(keys.robot("*", "state"), on_state)
-            time.sleep(0.5)
-            pub = session.declare_publisher(keys.clock)
+            if not r.wait(60):
+                raise TimeoutError("a bare agent did not come up in 60 s")
+        keys = bus.Keys(SESSION)
+        with bus.open_session(bus.BusOptions(connect=(endpoint,), session=SESSION)) as session:
+            inbox = bus.Inbox(session)
+            inbox.subscribe(keys.robot("*", "state"))
+            inbox.subscribe(keys.robot("*", "truth"))
+            pubs = bus.Publishers(session, [keys.clock])
+            deadline = time.monotonic() + 60  # as the world: wait for every agent's token
+            while len(bus.alive_ids(session, keys, "agent", 1.0)) < n:
+                if time.monotonic() > deadline:
+                    raise TimeoutError(f"fewer than {n} bare agents alive after 60 s")
             start = time.perf_counter()
             for k in range(ticks):
-                pub.put(encode(Tick(seq=k, t_s=k * 0.1, dt_s=0.1, mode="lockstep")))
-                with cond:
-                    cond.wait_for(lambda k=k: got.get(k, 0) >= n, timeout=5)
-            elapsed = time.perf_counter() - start
-            pub.put(encode(Tick(seq=-1, t_s=0.0, dt_s=0.1, mode="lockstep")))
-            del sub
-        return ticks / elapsed
+                pubs.put(keys.clock, encode(Tick(seq=k, t_s=k * DT_S, dt_s=DT_S,
+                                                 mode="lockstep")))
+                states = 0
+                while states < n:
+                    item = inbox.get(timeout=5.0)
+                    if item is None:
+                        raise TimeoutError(f"tick {k}: {states} of {n} states in 5 s")
+                    if item[1].endswith("/state"):
+                        states += decode(RobotState, item[2]).seq == k
+            return ticks / (time.perf_counter() - start)
     finally:
+        stop.set()
         for p in procs:
             p.join(5)
             if p.is_alive():
                 p.kill()
+                p.join(1)
+        children.stop()
+
+
+IRSIM_WORLD = """\
+world:
+  height: 3.2
+  width: 4.8
+  step_time: {dt}
+  sample_time: {dt}
+  collision_mode: 'unobstructed'
+  control_mode: 'auto'
+robot:
+  - number: {n}
+    distribution: {{name: 'circle', radius: 1.4, center: [2.4, 1.6]}}
+    kinematics: {{name: 'diff'}}
+    shape: {{name: 'circle', radius: 0.06}}
+    behavior: {{name: 'rvo', vxmax: {v}, vymax: {v}, acce: 1.0, factor: 1.0}}
+    vel_min: [-{v}, -1.0]
+    vel_max: [{v}, 1.0]
+"""
+
+
+def irsim_steps_per_s(n: int, steps: int) -> float | None:
+    """IR-SIM steps per second with ``n`` robots (None when ir-sim is not installed)."""
+    try:
+        import irsim
+    except ImportError:
+        return None
+    logging.getLogger("irsim").setLevel(logging.ERROR)
+    with tempfile.TemporaryDirectory() as tmp:
+        world = Path(tmp) / "world.yaml"
+        world.write_text(IRSIM_WORLD.format(n=n, dt=DT_S, v=TOP_SPEED_MPS))
+        env = irsim.make(str(world), headless=True, log_level="ERROR")
+        try:
+            if len(env.robot_list) != n:
+                raise RuntimeError(f"IR-SIM made {len(env.robot_list)} robots, not {n}")
+            start = time.perf_counter()
+            for _ in range(steps):
+                env.step()
+            return steps / (time.perf_counter() - start)
+        finally:
+            env.end()
+
+
+def agent_memory_mb() -> tuple[float, float]:
+    """Resident and proportional memory (MB) of one ``clickswarm agent`` process, up on
+    the bus and waiting for its game (the same imports as in a game)."""
+    port = free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    children = Children()
+    root = Path(__file__).resolve().parents[1]
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(root), str(root / "operator")]))
+    agent = None
+    try:
+        children.start("router", "router", ["router", "--listen", endpoint])
+        wait_port(port)
+        agent = subprocess.Popen([sys.executable, "-m", "swarm.cli", "agent", "--id", "r1",
+                                  "--connect", endpoint, "--session", SESSION], env=env, cwd=root)
+        keys = bus.Keys(SESSION)
+        with bus.open_session(bus.BusOptions(connect=(endpoint,), session=SESSION)) as session:
+            deadline = time.monotonic() + 60
+            while not bus.alive_ids(session, keys, "agent", 0.5):
+                if time.monotonic() > deadline:
+                    raise TimeoutError("the agent did not come up in 60 s")
+            time.sleep(0.5)
+        fields = {}
+        for line in Path(f"/proc/{agent.pid}/smaps_rollup").read_text().splitlines()[1:]:
+            name, value = line.split(":", 1)
+            fields[name] = float(value.split()[0]) / 1024
+        return fields["Rss"], fields["Pss"]
+    finally:
+        if agent is not None:
+            agent.terminate()
+            try:
+                agent.wait(10)
+            except subprocess.TimeoutExpired:
+                agent.kill()
+                agent.wait(5)
         children.stop()
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--ticks", type=int, default=1000, help="ticks of the bare baseline")
-    parser.add_argument("--sizes", default="3,6,12")
+    parser.add_argument("--sizes", default="3,12,24,48", help="team sizes, comma separated")
+    parser.add_argument("--ticks", type=int, default=300, help="ticks of each baseline")
+    parser.add_argument("--config", default="A", help="game configuration")
+    parser.add_argument("--policy", default="none", help="policy of every robot")
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--no-memory", action="store_true",
+                        help="do not measure an agent process's memory")
     args = parser.parse_args()
-    print(f"{'robots':>6} {'game ticks/s':>13} {'real-time x':>12} {'bare ticks/s':>13} "
-          f"{'game/bare':>10}")
-    for n in (int(s) for s in args.sizes.split(",")):
-        s = play(PlayOptions(config="A", robots=n, policy="none", seed=1))
-        game_tps = s["sim_time_s"] / 0.1 / s["wall_time_s"]
+    logging.basicConfig(level=logging.WARNING)
+    if not args.no_memory:
+        rss, pss = agent_memory_mb()
+        print(f"one agent process: resident {rss:.1f} MB, proportional {pss:.1f} MB")
+    sizes = [int(s) for s in args.sizes.split(",")]
+    print(f"game: --config {args.config} --policy {args.policy} --seed {args.seed}, lockstep, "
+          f"dt {DT_S} s; baselines {args.ticks} ticks each")
+    try:
+        import irsim  # noqa: F401
+    except ImportError:
+        print("IR-SIM is not installed (an optional bench dependency: "
+              "pip install 'clickswarm[bench]'); its columns are skipped")
+    print(f"{'robots':>6} {'game t/s':>9} {'game xRT':>9} {'bare t/s':>9} {'game/bare':>10} "
+          f"{'IR-SIM t/s':>11} {'IR-SIM xRT':>11} {'game/IR-SIM':>12} {'late':>5}")
+    for n in sizes:
+        s = play(PlayOptions(config=args.config, robots=n, policy=args.policy, seed=args.seed))
+        game_tps = s["sim_time_s"] / DT_S / s["wall_time_s"]
+        late = sum(r["late_inputs"] for r in s["robots"].values())
         bare = bare_ticks_per_s(n, args.ticks)
-        print(f"{n:>6} {game_tps:>13.0f} {s['realtime_factor']:>12.1f} {bare:>13.0f} "
-              f"{game_tps / bare:>10.2f}", flush=True)
+        irsim_tps = irsim_steps_per_s(n, args.ticks)
+        ir = ("-", "-", "-") if irsim_tps is None else (
+            f"{irsim_tps:.0f}", f"{irsim_tps * DT_S:.1f}", f"{game_tps / irsim_tps:.2f}")
+        print(f"{n:>6} {game_tps:>9.0f} {game_tps * DT_S:>9.1f} {bare:>9.0f} "
+              f"{game_tps / bare:>10.2f} {ir[0]:>11} {ir[1]:>11} {ir[2]:>12} {late:>5}",
+              flush=True)
     return 0
 
 

@@ -391,20 +391,28 @@ class Agent:
             late_inputs=self.late_inputs)))
 
 
+def bus_keys(keys: bus.Keys, robot: str) -> tuple[list[str], list[str]]:
+    """What an agent publishes and what it subscribes to (also the bare exchange of
+    bench/sim_speed.py, which has the game's message pattern without its logic)."""
+    publishes = [keys.robot(robot, topic) for topic in ("truth", "pose", "state", "path", "row")]
+    publishes += [keys.auction(f"bid/{robot}"), keys.event]
+    subscribes = [keys.clock, keys.robot("*", "pose"), keys.robot("*", "state"),
+                  keys.robot("*", "row"), keys.robot(robot, "cmd"), keys.fleet_cmd,
+                  keys.auction("announce"), keys.auction("award"), keys.event]
+    return publishes, subscribes
+
+
 def main(options: AgentOptions, bus_options: bus.BusOptions,
          stop: threading.Event | None = None) -> int:
     game = load_game(options.config, options.robots)
     keys = bus.Keys(bus_options.session)
     agent = Agent(options, game, keys)
     stop = bus.stop_on_signals(stop)
+    publishes, subscribes = bus_keys(keys, agent.id)
     with bus.open_session(bus_options) as session:
         inbox = bus.Inbox(session)
-        pubs = bus.Publishers(session, [
-            keys.robot(agent.id, topic) for topic in ("truth", "pose", "state", "path", "row")]
-            + [keys.auction(f"bid/{agent.id}"), keys.event])
-        for key in (keys.clock, keys.robot("*", "pose"), keys.robot("*", "state"),
-                    keys.robot("*", "row"), keys.robot(agent.id, "cmd"), keys.fleet_cmd,
-                    keys.auction("announce"), keys.auction("award"), keys.event):
+        pubs = bus.Publishers(session, publishes)
+        for key in subscribes:
             inbox.subscribe(key)
         token = session.liveliness().declare_token(keys.alive("agent", agent.id))
         log.info("agent %s up (policy %s)", agent.id, options.policy)

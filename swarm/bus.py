@@ -14,7 +14,8 @@ import logging
 import queue
 import signal
 import threading
-from collections.abc import Iterable
+import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path as FilePath
 from typing import TYPE_CHECKING, Any
@@ -201,61 +202,151 @@ def message_type(relative_key: str) -> type[Message] | None:
     return None
 
 
-class Inbox:
-    """One queue for every subscription of a process, drained by its main loop.
+class _Waker:
+    """Puts an empty sample on the inbox's own wake key when a deadline passes, so a
+    main thread blocked in the subscriber channel's ``recv()`` (which has no timeout)
+    comes back. One thread per inbox, started at the first timed wait; it sleeps
+    until the latest deadline it was given and is told only when one comes sooner."""
 
-    zenoh calls subscriber callbacks on its own threads, and samples of two
-    subscribers can arrive in either order even when one publisher sent them in
-    order. So all data comes through ONE subscriber on the session's prefix
-    (order kept per source, and causally through the router), filtered here by
-    the key expressions the process asked for; the callback only queues
-    ``(kind, key, payload)`` and all state lives in the main thread.
+    def __init__(self, wake: Callable[[], None]) -> None:
+        self._wake = wake
+        self._cond = threading.Condition()
+        self._deadline: float | None = None
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name="inbox-waker", daemon=True)
+        self._thread.start()
+
+    def arm(self, deadline: float) -> None:
+        with self._cond:
+            sooner = self._deadline is None or deadline < self._deadline
+            self._deadline = deadline
+            if sooner:
+                self._cond.notify()
+
+    def close(self) -> None:
+        with self._cond:
+            self._closed = True
+            self._cond.notify()
+
+    def _run(self) -> None:
+        with self._cond:
+            while not self._closed:
+                left = None if self._deadline is None else self._deadline - time.monotonic()
+                if left is None or left > 0:
+                    self._cond.wait(left)
+                    continue
+                self._deadline = None
+                try:
+                    self._wake()
+                except Exception:  # the session is closing: nobody is waiting any more
+                    return
+
+
+class Inbox:
+    """One channel for every subscription of a process, drained by its main loop.
+
+    Samples of two subscribers of one session can arrive in either order even
+    when one publisher sent them in order. So all data comes through ONE
+    subscriber on the session's prefix (order kept per source, and causally
+    through the router), filtered here by the key expressions the process asked
+    for, and all state lives in the main thread.
+
+    That subscriber hands samples over in a zenoh FIFO channel that the main
+    thread reads: zenoh's receiving thread runs no Python (no GIL to take, no
+    callback thread), which is the per-message cost of a process that hears a
+    whole team. Whether a key is wanted is remembered per key. The channel's
+    ``recv()`` has no timeout, so timed waits and liveliness changes (which come
+    through their own subscriber, queued in arrival order) put an empty sample on
+    the inbox's wake key. Items are ``(kind, key, payload)``.
     """
+
+    MATCH_CACHE = 4096  # keys remembered; a flood of made-up keys only empties it
+    CAPACITY = 1 << 14  # samples the channel holds before zenoh's receiving thread waits
 
     def __init__(self, session: zenoh.Session, prefix: str = "clickswarm/**") -> None:
         self.session = session
-        self.queue: queue.Queue[tuple[str, str, bytes]] = queue.Queue()
-        self._wanted: list[zenoh.KeyExpr] = []
+        self._wanted: tuple[zenoh.KeyExpr, ...] = ()
+        self._match: dict[str, bool] = {}
         self._handles: list[Any] = []
         self._prefix = zenoh.KeyExpr(prefix)
-
-    def _on_data(self, sample: zenoh.Sample) -> None:
-        if sample.kind != zenoh.SampleKind.PUT:
-            return
-        key = sample.key_expr
-        if any(w.intersects(key) for w in self._wanted):
-            self.queue.put(("data", str(key), sample.payload.to_bytes()))
+        root = prefix.split("/", 1)[0]
+        self._wake_key = f"{root}/_inbox/{session.zid()}/{id(self):x}"
+        # a publisher of its own (not session.put: a call on the session while it closes
+        # fails), whose samples never leave the session
+        self._wake_pub = session.declare_publisher(
+            self._wake_key, allowed_destination=zenoh.Locality.SESSION_LOCAL)
+        self._events: queue.SimpleQueue[tuple[str, str, bytes]] = queue.SimpleQueue()
+        self._data: zenoh.Subscriber | None = None
+        self._waker: _Waker | None = None
 
     def subscribe(self, key_expr: str, kind: str = "data") -> None:
         if kind == "liveliness":
             def on_token(sample: zenoh.Sample) -> None:
                 put = sample.kind == zenoh.SampleKind.PUT
-                self.queue.put((f"liveliness:{'put' if put else 'delete'}",
-                                str(sample.key_expr), b""))
+                self._events.put((f"liveliness:{'put' if put else 'delete'}",
+                                  str(sample.key_expr), b""))
+                self._wake()
 
+            self._channel()
             self._handles.append(self.session.liveliness().declare_subscriber(
                 key_expr, on_token, history=True))
             return
         wanted = zenoh.KeyExpr(key_expr)
         if not self._prefix.includes(wanted):
             raise ValueError(f"key {key_expr} is outside the inbox prefix {self._prefix}")
-        self._wanted.append(wanted)
-        if len(self._handles) == 0 or not any(isinstance(h, zenoh.Subscriber)
-                                              for h in self._handles):
-            self._handles.append(self.session.declare_subscriber(self._prefix, self._on_data))
+        self._wanted = (*self._wanted, wanted)
+        self._match = {}
+        self._channel()
+
+    def _channel(self) -> zenoh.Subscriber:
+        if self._data is None:
+            self._data = self.session.declare_subscriber(
+                self._prefix, zenoh.handlers.FifoChannel(self.CAPACITY))
+            self._handles.append(self._data)
+        return self._data
+
+    def _wake(self) -> None:
+        self._wake_pub.put(b"")
 
     def get(self, timeout: float | None) -> tuple[str, str, bytes] | None:
-        try:
-            return self.queue.get(timeout=timeout)
-        except queue.Empty:
-            return None
+        """The next item, or None once ``timeout`` seconds passed (0: do not wait)."""
+        channel = self._channel()
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            sample = channel.try_recv()
+            if sample is None:
+                if deadline is not None:
+                    if time.monotonic() >= deadline:
+                        return None
+                    if self._waker is None:
+                        self._waker = _Waker(self._wake)
+                    self._waker.arm(deadline)
+                sample = channel.recv()
+            key = str(sample.key_expr)
+            if key == self._wake_key:
+                try:
+                    return self._events.get_nowait()
+                except queue.Empty:
+                    continue  # a deadline passed: the loop looks at the clock
+            if sample.kind != zenoh.SampleKind.PUT:
+                continue
+            match = self._match
+            wanted = match.get(key)
+            if wanted is None:
+                if len(match) >= self.MATCH_CACHE:
+                    match.clear()
+                wanted = match[key] = any(w.intersects(sample.key_expr) for w in self._wanted)
+            if wanted:
+                return "data", key, sample.payload.to_bytes()
 
     def drain(self) -> Iterable[tuple[str, str, bytes]]:
-        while True:
-            try:
-                yield self.queue.get_nowait()
-            except queue.Empty:
-                return
+        while (item := self.get(0)) is not None:
+            yield item
+
+    def close(self) -> None:
+        """Stop the waker thread (the subscribers go with the session)."""
+        if self._waker is not None:
+            self._waker.close()
 
 
 class Publishers:
@@ -272,6 +363,9 @@ class Publishers:
     lockstep nobody is more than one tick ahead, and the world stays within
     0.9 s of sim time of what the recorder has on disk.
 
+    Nothing goes back to the publishing session itself (no process reads its own
+    messages, and an agent would otherwise hear every one of them again).
+
     Declarations are never droppable, and one that the router must forward to a
     dead link stalls it the same way, so processes declare the publishers they
     know they will need up front (``keys``), not in the middle of a game."""
@@ -284,7 +378,8 @@ class Publishers:
 
     def _declare(self, key: str) -> zenoh.Publisher:
         pub = self._pubs[key] = self.session.declare_publisher(
-            key, congestion_control=zenoh.CongestionControl.DROP, priority=GAME_PRIORITY)
+            key, congestion_control=zenoh.CongestionControl.DROP, priority=GAME_PRIORITY,
+            allowed_destination=zenoh.Locality.REMOTE)
         return pub
 
     def put(self, key: str, payload: bytes) -> None:

@@ -13,7 +13,7 @@ import logging
 import math
 import time
 from collections import Counter
-from typing import Annotated, Any, Literal, TypeVar
+from typing import Annotated, Any, Literal, TypeVar, get_args
 
 import msgspec
 
@@ -23,16 +23,30 @@ RobotId = Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z][A-Za-z0-9_-]{0,31}$")]
 Name = Annotated[str, msgspec.Meta(max_length=256)]
 
 
+_FLOATS: dict[type, tuple[str, ...]] = {}
+
+
 class MessageError(ValueError):
     """A payload that is not a valid message of the expected type."""
 
 
+def _float_fields(cls: type) -> tuple[str, ...]:
+    """The fields of ``cls`` that can hold a float, the ones that can be non-finite."""
+    return tuple(f.name for f in msgspec.structs.fields(cls)
+                 if any(t is float for t in (f.type, *get_args(f.type))))
+
+
 class _Message(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
     def __post_init__(self) -> None:
-        for field in self.__struct_fields__:
-            value = getattr(self, field)
-            if isinstance(value, float) and not math.isfinite(value):
-                raise ValueError(f"field {field!r} is {value}, expected a finite number")
+        # runs on every decode, that is N times per message sent to N robots: the float
+        # fields are looked up once per class, and ``v - v`` is 0.0 only for a finite float
+        names = _FLOATS.get(type(self))
+        if names is None:
+            names = _FLOATS[type(self)] = _float_fields(type(self))
+        for name in names:
+            value = getattr(self, name)
+            if value is not None and value - value != 0.0:
+                raise ValueError(f"field {name!r} is {value}, expected a finite number")
 
 
 class Tick(_Message, frozen=True):

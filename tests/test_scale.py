@@ -1,0 +1,82 @@
+"""What lets a team grow: a process loads only its own modules, the inbox hands
+samples over without a Python callback and still honours timeouts, liveliness and
+order, and nothing a process publishes comes back to it."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+
+import pytest
+
+from swarm import bus, messages
+
+HEAVY = ("cv2", "matplotlib", "sklearn", "rerun", "aiohttp")
+
+
+@pytest.mark.parametrize("command", ["agent", "world", "router"])
+def test_a_game_process_loads_no_heavy_module(command):
+    code = ("import sys; from swarm import cli; cli.build_parser(cli._command(sys.argv[1:])); "
+            f"print(sorted({{m.split('.')[0] for m in sys.modules}} & set({HEAVY!r})))")
+    out = subprocess.run([sys.executable, "-c", code, command], capture_output=True, text=True,
+                         timeout=60, check=True).stdout
+    assert json.loads(out.replace("'", '"')) == []
+
+
+def test_every_command_is_still_there_without_a_known_one():
+    from swarm import cli
+
+    names = set(cli.build_parser()._subparsers._group_actions[0].choices)  # type: ignore[union-attr]
+    assert set(cli.COMMANDS) <= names and {"mine", "inspect", "echo", "demo"} <= names
+
+
+def test_non_finite_numbers_are_refused_when_built_and_when_decoded():
+    with pytest.raises(ValueError, match="x_m"):
+        messages.Pose(robot="r1", seq=1, t_s=0.0, x_m=float("nan"), y_m=0.0, yaw_rad=0.0,
+                      vx_mps=0.0, vy_mps=0.0, source="sim")
+    with pytest.raises(ValueError, match="rms_error_m"):
+        messages.TrackerStatus(seq=1, t_s=0.0, frames=1, rms_error_m=float("inf"))
+    assert messages.TrackerStatus(seq=1, t_s=0.0, frames=1).rms_error_m is None
+    for bad in (b'{"seq": 1, "t_s": 1e999, "dt_s": 0.1, "mode": "lockstep"}',
+                b'{"seq": 1, "t_s": NaN, "dt_s": 0.1, "mode": "lockstep"}',
+                b'{"seq": 1, "t_s": -Infinity, "dt_s": 0.1, "mode": "lockstep"}'):
+        with pytest.raises(messages.MessageError):
+            messages.decode(messages.Tick, bad)
+
+
+def test_inbox_order_timeouts_liveliness_and_no_echo(router):
+    keys = bus.Keys("scale")
+    options = bus.BusOptions(connect=(router,), session="scale")
+    with bus.open_session(options) as a, bus.open_session(options) as b:
+        inbox = bus.Inbox(a)
+        inbox.subscribe(keys.robot("*", "pose"))
+        inbox.subscribe(keys.alive("agent"), kind="liveliness")
+        own = bus.Publishers(a, [keys.robot("r1", "pose")])
+        other = bus.Publishers(b, [keys.robot("r2", "pose"), keys.robot("r2", "state")])
+        time.sleep(0.3)
+        t0 = time.monotonic()
+        assert inbox.get(timeout=0.1) is None
+        waited = time.monotonic() - t0
+        assert 0.1 <= waited < 1.0, waited
+        assert inbox.get(timeout=0) is None
+        own.put(keys.robot("r1", "pose"), b"mine")  # never comes back to its own session
+        for i in range(200):
+            other.put(keys.robot("r2", "state"), b"not wanted")
+            other.put(keys.robot("r2", "pose"), str(i).encode())
+        token = b.liveliness().declare_token(keys.alive("agent", "r2"))
+        got = []
+        deadline = time.monotonic() + 10
+        while len(got) < 201 and time.monotonic() < deadline:
+            item = inbox.get(timeout=1.0)
+            if item is not None:
+                got.append(item)
+        token.undeclare()
+        gone = inbox.get(timeout=5.0)
+        inbox.close()
+    data = [p for kind, _, p in got if kind == "data"]
+    assert data == [str(i).encode() for i in range(200)], "every pose, in order, and only poses"
+    assert [(k, key) for k, key, _ in got if k != "data"] == [
+        ("liveliness:put", keys.alive("agent", "r2"))]
+    assert gone is not None and gone[:2] == ("liveliness:delete", keys.alive("agent", "r2"))
