@@ -9,6 +9,7 @@ is short (1 s) so a hung process is seen lost quickly.
 from __future__ import annotations
 
 import argparse
+import ipaddress
 import json
 import logging
 import queue
@@ -105,6 +106,41 @@ def make_config(options: BusOptions, mode: str = "client") -> zenoh.Config:
     if mode == "client":
         conf.insert_json5("connect/timeout_ms", "5000")
     return conf
+
+
+def _is_local(endpoint: str) -> bool:
+    """``tcp/127.0.0.1:7447``, ``tls/localhost:7447``, ``tcp/[::1]:7447``, a unix socket."""
+    proto, _, address = endpoint.partition("/")
+    if proto.startswith("unixsock"):
+        return True
+    host = address.split("#", 1)[0].rsplit(":", 1)[0].strip("[]")
+    if host == "localhost":
+        return True
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:  # a host name: it can be reached from elsewhere
+        return False
+
+
+def exposure_warning(conf: zenoh.Config) -> str | None:
+    """Why a router listening with ``conf`` lets anyone who reaches it read the team and
+    command its robots (None when it listens on loopback only, or checks who connects:
+    user/password authentication, or TLS with client certificates)."""
+    endpoints = json.loads(conf.get_json("listen/endpoints")) or []
+    if isinstance(endpoints, dict):  # per mode: {"router": [...], "peer": [...]}
+        endpoints = [e for mode in endpoints.values() for e in mode or []]
+    exposed = [e for e in endpoints if not _is_local(e)]
+    if not exposed or json.loads(conf.get_json("transport/auth/usrpwd")).get("dictionary_file"):
+        return None
+    tls = [e for e in exposed if e.startswith(("tls/", "quic/"))]
+    if tls and len(tls) == len(exposed) and json.loads(conf.get_json("transport/link/tls")).get(
+            "enable_mtls"):
+        return None
+    what = ("TLS without client certificates (enable_mtls) nor user/password authentication"
+            if len(tls) == len(exposed) else "neither user/password authentication nor TLS")
+    return (f"listening on {', '.join(exposed)} with {what}: anyone who reaches this host "
+            "can read the team's messages and command its robots (README: 'Running the "
+            "processes by hand, on one or several hosts')")
 
 
 def stop_on_signals(stop: threading.Event | None = None) -> threading.Event:
@@ -236,10 +272,7 @@ class _Waker:
                     self._cond.wait(left)
                     continue
                 self._deadline = None
-                try:
-                    self._wake()
-                except Exception:  # the session is closing: nobody is waiting any more
-                    return
+                self._wake()
 
 
 class Inbox:
@@ -306,7 +339,10 @@ class Inbox:
         return self._data
 
     def _wake(self) -> None:
-        self._wake_pub.put(b"")
+        try:
+            self._wake_pub.put(b"")
+        except zenoh.ZError:  # the session is closing: nobody is waiting any more
+            pass
 
     def get(self, timeout: float | None) -> tuple[str, str, bytes] | None:
         """The next item, or None once ``timeout`` seconds passed (0: do not wait)."""

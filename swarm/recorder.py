@@ -14,7 +14,8 @@ writes one .rrd per game (DESIGN.md "Recording"):
   rerun calls are in the ``log_*`` functions, and :func:`blueprint` lays them out.
 
 Crash safety: buffered rows are written and the stream flushed to the file
-once ``FLUSH_SIM_S`` of sim time went by (but at most every ``FLUSH_S`` = 10 ms
+(on a thread of its own, which then reports what is on disk) once
+``FLUSH_SIM_S`` of sim time went by (but at most every ``FLUSH_S`` = 10 ms
 of wall time) or every ``FLUSH_MAX_S`` of wall time, so a recorder killed with
 SIGKILL loses about 0.25-0.5 s of sim time in a lockstep game running 50x real
 time, and at most 0.25 s in a realtime one. Robot visuals, which the reader does
@@ -341,6 +342,16 @@ class Recorder:
 
     def flush(self, visuals: bool = True) -> None:
         """Write the buffered rows (and robot visuals) and push everything to the file."""
+        self.write(visuals)
+        self.rec.flush(timeout_sec=5.0)
+
+    def status(self) -> m.RecorderStatus:
+        """What :meth:`write` has handed to the stream (on disk once it is flushed)."""
+        return m.RecorderStatus(seq=self.tick, t_s=self.t_s, messages=self.recorded,
+                                dropped=self.drops.total)
+
+    def write(self, visuals: bool = True) -> None:
+        """Hand the buffered rows (and robot visuals) to the stream, without waiting."""
         for component, (arrivals, ticks, times, keys, values) in self._rows.items():
             if arrivals:
                 entity = BUS_ENTITY if component == PAYLOAD else ALIVE_ENTITY
@@ -356,7 +367,47 @@ class Recorder:
             self._logged_drops = self.drops.total
             set_times(self.rec, next(self.arrival), self.tick, self.t_s)
             log_scalar(self.rec, "recorder/dropped", float(self.drops.total))
-        self.rec.flush(timeout_sec=5.0)
+
+
+class DiskFlusher:
+    """Flushes the stream to the file on its own thread, then reports what is on disk.
+
+    A flush waits for the file (tens of ms on a busy disk); done in the main loop it
+    stopped the recorder taking in messages meanwhile, and the world, which stays
+    within ``RECORDER_SLACK_S`` of the recorder, waited with it. Requests that come
+    while a flush runs are folded into the next one (the latest status wins)."""
+
+    def __init__(self, rec: Any, report: Callable[[m.RecorderStatus], None]) -> None:
+        self._rec, self._report = rec, report
+        self._cond = threading.Condition()
+        self._pending: m.RecorderStatus | None = None
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name="recorder-flush", daemon=True)
+        self._thread.start()
+
+    def request(self, status: m.RecorderStatus) -> None:
+        """Flush what was written so far, then report ``status``."""
+        with self._cond:
+            self._pending = status
+            self._cond.notify()
+
+    def close(self) -> None:
+        """Finish the pending flush and stop."""
+        with self._cond:
+            self._closed = True
+            self._cond.notify()
+        self._thread.join()
+
+    def _run(self) -> None:
+        while True:
+            with self._cond:
+                while self._pending is None and not self._closed:
+                    self._cond.wait()
+                if self._pending is None:
+                    return
+                status, self._pending = self._pending, None
+            self._rec.flush(timeout_sec=5.0)
+            self._report(status)
 
 
 def closest_pair(poses: dict[str, tuple[float, float]]) -> float:
@@ -388,15 +439,11 @@ def main(options: bus.BusOptions, out: str, viewer: str | None, config: str | No
         token = session.liveliness().declare_token(keys.alive("recorder", "recorder"))
         log.info("recording session %s to %s", options.session, out)
         status = session.declare_publisher(keys(STATUS_KEY))
-
-        def report() -> None:
-            status.put(messages.encode(messages.RecorderStatus(
-                seq=recorder.tick, t_s=recorder.t_s, messages=recorder.recorded,
-                dropped=recorder.drops.total)))
-
+        flusher = DiskFlusher(rec, lambda s: status.put(messages.encode(s)))
         try:
-            _loop(inbox, recorder, stop, report)
+            _loop(inbox, recorder, stop, lambda: flusher.request(recorder.status()))
         finally:
+            flusher.close()
             token.undeclare()
             recorder.flush()
             rec.disconnect()
@@ -420,7 +467,7 @@ def _loop(inbox: bus.Inbox, recorder: Recorder, stop: threading.Event,
         if now - last >= FLUSH_MAX_S or (now - last >= FLUSH_S and
                                          recorder.t_s - recorder.flushed_t_s >= FLUSH_SIM_S):
             visuals = now - last_visuals >= VISUALS_S
-            recorder.flush(visuals)
+            recorder.write(visuals)
             report()
             last = now
             last_visuals = now if visuals else last_visuals

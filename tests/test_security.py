@@ -1,9 +1,12 @@
-"""zenoh user/password authentication through --zenoh-config: a session without
-the right credentials can neither read the team's messages nor command a robot."""
+"""The bus's access control through --zenoh-config: with user/password
+authentication or TLS, a session without the right credentials (or the team's CA)
+can neither read the team's messages nor command a robot."""
 
 from __future__ import annotations
 
 import json
+import shutil
+import subprocess
 import threading
 import time
 
@@ -58,3 +61,83 @@ def test_session_without_credentials_cannot_command_a_robot(tmp_path):
     finally:
         stop_process(router)
     assert got == [legit], "only the authenticated session's command arrives"
+
+
+def _openssl(*args: str, cwd) -> None:
+    subprocess.run(["openssl", *args], cwd=cwd, check=True, capture_output=True, timeout=60)
+
+
+def _certificates(tmp_path, name: str) -> tuple[str, str, str]:
+    """A CA and a router certificate it signs (for localhost and 127.0.0.1)."""
+    d = tmp_path / name
+    d.mkdir()
+    _openssl("req", "-x509", "-newkey", "rsa:2048", "-nodes", "-days", "2", "-subj",
+             f"/CN={name} CA", "-keyout", "ca.key", "-out", "ca.crt", cwd=d)
+    _openssl("req", "-newkey", "rsa:2048", "-nodes", "-subj", "/CN=localhost",
+             "-keyout", "router.key", "-out", "router.csr", cwd=d)
+    (d / "san.ext").write_text("subjectAltName=DNS:localhost,IP:127.0.0.1\n")
+    _openssl("x509", "-req", "-in", "router.csr", "-CA", "ca.crt", "-CAkey", "ca.key",
+             "-CAcreateserial", "-days", "2", "-extfile", "san.ext", "-out", "router.crt", cwd=d)
+    return str(d / "ca.crt"), str(d / "router.key"), str(d / "router.crt")
+
+
+@pytest.mark.skipif(shutil.which("openssl") is None, reason="needs the openssl command")
+def test_tls_bus_carries_the_game_and_refuses_a_client_without_the_ca(tmp_path):
+    ca, key, cert = _certificates(tmp_path, "team")
+    other_ca, _, _ = _certificates(tmp_path, "other")
+    router_conf = tmp_path / "router.json5"
+    router_conf.write_text(json.dumps({"transport": {"link": {"tls": {
+        "listen_private_key": key, "listen_certificate": cert}}}}))
+    client_conf = tmp_path / "client.json5"
+    client_conf.write_text(json.dumps({"transport": {"link": {"tls": {
+        "root_ca_certificate": ca}}}}))
+    stranger_conf = tmp_path / "stranger.json5"
+    stranger_conf.write_text(json.dumps({"transport": {"link": {"tls": {
+        "root_ca_certificate": other_ca}}}}))
+    port = free_port()
+    endpoint = f"tls/localhost:{port}"
+    router = clickswarm("router", "--listen", f"tls/127.0.0.1:{port}",
+                        "--zenoh-config", str(router_conf))
+    keys = bus.Keys()
+    pose = messages.Pose(robot="r1", seq=1, t_s=0.1, x_m=1.0, y_m=2.0, yaw_rad=0.0,
+                         vx_mps=0.0, vy_mps=0.0, source="sim")
+    try:
+        wait_port(port)
+        team = bus.BusOptions(connect=(endpoint,), zenoh_config=str(client_conf))
+        with bus.open_session(team) as a, bus.open_session(team) as b:
+            inbox = bus.Inbox(a)
+            inbox.subscribe(keys.robot("*", "pose"))
+            time.sleep(0.3)
+            bus.Publishers(b, [keys.robot("r1", "pose")]).put(keys.robot("r1", "pose"),
+                                                               messages.encode(pose))
+            got = inbox.get(timeout=5.0)
+            inbox.close()
+            for conf in (None, str(stranger_conf)):  # Mozilla's roots, or another CA
+                with pytest.raises(ConnectionError):
+                    with bus.open_session(bus.BusOptions(connect=(endpoint,),
+                                                         zenoh_config=conf)):
+                        pass
+    finally:
+        stop_process(router)
+    assert got is not None and messages.decode(messages.Pose, got[2]) == pose
+
+
+@pytest.mark.parametrize(("listen", "config", "warned"), [
+    ([], {}, False),  # the default: tcp/127.0.0.1:7447
+    (["tcp/127.0.0.1:7447", "tcp/[::1]:7447", "tls/localhost:7447"], {}, False),
+    (["tcp/0.0.0.0:7447"], {}, True),
+    (["tcp/192.168.1.20:7447"], {}, True),
+    (["tcp/0.0.0.0:7447"], {"transport": {"auth": {"usrpwd": {
+        "user": "router", "password": "x", "dictionary_file": "users.txt"}}}}, False),
+    (["tls/0.0.0.0:7447"], {"transport": {"link": {"tls": {"enable_mtls": True}}}}, False),
+    (["tls/0.0.0.0:7447"], {}, True),  # encrypted, but anyone may connect
+    ([], {"listen": {"endpoints": ["tcp/0.0.0.0:7447"]}}, True),  # in the config file
+])
+def test_router_warns_when_open_to_other_hosts(tmp_path, listen, config, warned):
+    path = tmp_path / "router.json5"
+    path.write_text(json.dumps(config))
+    options = bus.BusOptions(listen=tuple(listen), zenoh_config=str(path) if config else None)
+    warning = bus.exposure_warning(bus.make_config(options, mode="router"))
+    assert (warning is not None) == warned, warning
+    if warned:
+        assert "command its robots" in warning
