@@ -1,4 +1,5 @@
-"""Recorder under realtime load: 24 robots at 20 Hz (Pose + RobotState each), about 10 s.
+"""Recorder under realtime load: 24 robots at 20 Hz (Pose + RobotState each), about 10 s;
+and a lockstep game recorded against the same game unrecorded.
 
 Starts a router and ``clickswarm record`` as child processes on a free loopback
 port, publishes from 24 client sessions (one per fake robot) plus a 20 Hz clock,
@@ -8,6 +9,12 @@ use (user+system seconds per wall second, from /proc), against the publishers'
 own CPU in this process as the baseline.
 
     python bench/recorder_load.py [--robots 24] [--hz 20] [--seconds 10]
+    python bench/recorder_load.py --lockstep A [--games 3]
+
+``--lockstep CONFIG`` plays that game (seed 1, policy none) alternately without
+and with ``--record``, and prints each real-time factor and recorded/unrecorded
+(the world stays within 0.9 sim s of what the recorder has on disk, so a slow
+recorder slows the game); the file must hold every tick of the game.
 """
 
 from __future__ import annotations
@@ -141,14 +148,39 @@ def run(robots: int, hz: float, seconds: float, out: Path) -> int:
     return 0 if received == published else 1
 
 
+def lockstep(config: str, games: int, tmp: Path) -> int:
+    from swarm.launch import PlayOptions, play
+
+    ratios = []
+    for i in range(games):
+        bare = play(PlayOptions(config=config, seed=1))
+        out = tmp / f"game{i}.rrd"
+        recorded = play(PlayOptions(config=config, seed=1, record=str(out)))
+        ticks = sum(1 for key, _ in rrd.read_messages(out) if key == "clock")
+        ratio = recorded["realtime_factor"] / bare["realtime_factor"]
+        ratios.append(ratio)
+        print(f"game {config}: unrecorded x{bare['realtime_factor']:.1f}, recorded "
+              f"x{recorded['realtime_factor']:.1f}, recorded/unrecorded {ratio:.2f}; "
+              f"ticks in file {ticks} of {round(recorded['sim_time_s'] / 0.1) + 1}", flush=True)
+    ratios.sort()
+    print(f"recorded/unrecorded: median {ratios[len(ratios) // 2]:.2f} of {games} pairs")
+    return 0
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--robots", type=int, default=24)
     parser.add_argument("--hz", type=float, default=20.0)
     parser.add_argument("--seconds", type=float, default=10.0)
     parser.add_argument("--out", help="keep the recording here (default: a temporary file)")
+    parser.add_argument("--lockstep", metavar="CONFIG",
+                        help="instead: a lockstep game of CONFIG recorded and not")
+    parser.add_argument("--games", type=int, default=3, help="with --lockstep: pairs of games")
     args = parser.parse_args()
     logging.basicConfig(level=logging.WARNING)
+    if args.lockstep:
+        with tempfile.TemporaryDirectory() as tmp:
+            return lockstep(args.lockstep, args.games, Path(tmp))
     if args.out:
         return run(args.robots, args.hz, args.seconds, Path(args.out))
     with tempfile.TemporaryDirectory() as tmp:

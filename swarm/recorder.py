@@ -15,7 +15,7 @@ writes one .rrd per game (DESIGN.md "Recording"):
 
 Crash safety: buffered rows are written and the stream flushed to the file
 (on a thread of its own, which then reports what is on disk) once
-``FLUSH_SIM_S`` of sim time went by (but at most every ``FLUSH_S`` = 10 ms
+``FLUSH_SIM_S`` of sim time went by (but at most every ``FLUSH_S`` = 2 ms
 of wall time) or every ``FLUSH_MAX_S`` of wall time, so a recorder killed with
 SIGKILL loses about 0.25-0.5 s of sim time in a lockstep game running 50x real
 time, and at most 0.25 s in a realtime one. Robot visuals, which the reader does
@@ -49,11 +49,14 @@ from swarm.rrd import ALIVE_ENTITY, ARRIVAL, BUS_ENTITY, KEY, LIVELINESS, PAYLOA
 
 log = logging.getLogger(__name__)
 
-FLUSH_S = 0.01  # at most this often (wall time) ...
+# at most this often (wall time) ...: the world stays within RECORDER_SLACK_S (0.9 s) of
+# sim time of what the recorder reported, so at 60x real time the report of every
+# FLUSH_SIM_S has 0.65 sim s = 11 ms of wall time to come, write and flush included
+FLUSH_S = 0.002
 FLUSH_SIM_S = 0.25  # ... once this much sim time went by ...
 STATUS_KEY = "recorder/status"
 FLUSH_MAX_S = 0.25  # ... or this much wall time (realtime games: 4 flushes a second)
-VISUALS_S = 0.1  # robot visuals (not needed to read the file back) at most this often
+VISUALS_S = 0.25  # robot visuals (not needed to read the file back) at most this often
 APPLICATION_ID = "clickswarm"
 
 MODE_COLOURS = {
@@ -215,6 +218,18 @@ def log_scalar(rec: Any, entity: str, value: float) -> None:
     rec.log(entity, rr.Scalars(value))
 
 
+def log_scalars(rec: Any, entity: str, arrivals: list[int], ticks: list[int],
+                times: list[float], values: list[float]) -> None:
+    """Many values of one scalar at once (one call per flush instead of one per tick)."""
+    import rerun as rr
+
+    rec.send_columns(entity,
+                     indexes=[rr.TimeColumn(ARRIVAL, sequence=arrivals),
+                              rr.TimeColumn("tick", sequence=ticks),
+                              rr.TimeColumn("sim_time", duration=times)],
+                     columns=rr.Scalars.columns(scalars=values))
+
+
 def log_raw(rec: Any, entity: str, component: str, arrivals: list[int], ticks: list[int],
             times: list[float], keys: list[str], values: list[str]) -> None:
     """Many rows at once (about 1 us a row, not 50): the bus key and the value of each."""
@@ -249,6 +264,7 @@ class Recorder:
         self._robots: dict[str, tuple[list[int], list[int], list[float], list[Any]]]
         self._robots = defaultdict(lambda: ([], [], [], []))
         self._labelled: set[str] = set()
+        self._closest: tuple[list[int], list[int], list[float], list[float]] = ([], [], [], [])
         self.flushed_t_s = 0.0
         self._logged_drops = 0
         if game is not None:
@@ -293,12 +309,13 @@ class Recorder:
         rec = self.rec
         if isinstance(msg, m.Tick):
             if len(self.poses) >= 2:
-                set_times(rec, arrival, tick, t_s)
-                log_scalar(rec, "metrics/closest_pair_m", closest_pair(self.poses))
+                arrivals, ticks, times, values = self._closest
+                arrivals.append(arrival)
+                ticks.append(tick)
+                times.append(t_s)
+                values.append(closest_pair(self.poses))
             return
         entity = "robots/" + rel.removeprefix("robot/")
-        if not isinstance(msg, m.Pose):
-            set_times(rec, arrival, tick, t_s)
         if isinstance(msg, m.Pose):
             if rel.endswith("/pose") or msg.robot not in self.poses:
                 self.poses[msg.robot] = (msg.x_m, msg.y_m)
@@ -318,9 +335,13 @@ class Recorder:
             mode = (msg.mode, msg.paused_by)
             if self.modes.get(msg.robot) != mode:
                 self.modes[msg.robot] = mode
+                set_times(rec, arrival, tick, t_s)
                 log_text(rec, f"log/state/{msg.robot}", f"{msg.robot} {msg.mode}"
                          + (f" by {msg.paused_by}" if msg.paused_by else "") + f" ({msg.goal})")
-        elif isinstance(msg, m.Path):
+            return
+        if isinstance(msg, m.Path | m.Command | m.RightOfWay | m.Event):
+            set_times(rec, arrival, tick, t_s)  # each of these is logged once, below
+        if isinstance(msg, m.Path):
             log_path(rec, entity, msg)
         elif isinstance(msg, m.Command):
             target = msg.robot or ("fleet" if rel == "fleet/cmd" else rel.split("/")[1])
@@ -362,6 +383,9 @@ class Recorder:
                 if arrivals:
                     log_robots(self.rec, entity, arrivals, ticks, times, rows)
             self._robots.clear()
+            if self._closest[0]:
+                log_scalars(self.rec, "metrics/closest_pair_m", *self._closest)
+                self._closest = ([], [], [], [])
         self.flushed_t_s = self.t_s
         if self.drops.total != self._logged_drops:
             self._logged_drops = self.drops.total
