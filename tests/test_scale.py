@@ -80,3 +80,30 @@ def test_inbox_order_timeouts_liveliness_and_no_echo(router):
     assert [(k, key) for k, key, _ in got if k != "data"] == [
         ("liveliness:put", keys.alive("agent", "r2"))]
     assert gone is not None and gone[:2] == ("liveliness:delete", keys.alive("agent", "r2"))
+
+
+def test_disk_flusher_reports_after_the_flush_and_folds_requests():
+    import threading
+
+    from swarm.recorder import DiskFlusher
+
+    events: list[str] = []
+    gate = threading.Event()
+
+    class Stream:
+        def flush(self, timeout_sec: float) -> None:
+            events.append("flush")
+            gate.wait(5)
+
+    reported: list[int] = []
+    flusher = DiskFlusher(Stream(), lambda s: reported.append(s.seq))
+    flusher.request(messages.RecorderStatus(seq=1, t_s=0.1))
+    deadline = time.monotonic() + 5
+    while not events and time.monotonic() < deadline:
+        time.sleep(0.01)
+    for seq in (2, 3, 4):  # while the first flush waits for the disk
+        flusher.request(messages.RecorderStatus(seq=seq, t_s=seq / 10))
+    assert reported == [], "nothing is reported before its flush is done"
+    gate.set()
+    flusher.close()
+    assert reported == [1, 4] and events == ["flush", "flush"]
