@@ -26,7 +26,8 @@ import time
 from dataclasses import dataclass
 from pathlib import Path
 
-from deploy.experiment import Condition, ExperimentResult, progress_to_stderr, run_experiment
+from deploy.conditions import Condition
+from deploy.experiment import ExperimentResult, progress_to_stderr, run_experiment
 
 log = logging.getLogger(__name__)
 

@@ -12,7 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from deploy.experiment import Condition, default_label, mean_sd, parse_conditions
+from deploy.conditions import Condition, default_label, parse_conditions
+from deploy.tables import mean_sd
 
 CONFIGS = ("intersect", "close")
 GAMES = 2

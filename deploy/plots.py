@@ -1,0 +1,72 @@
+"""The experiment's pictures: trajectories per configuration (the form of the paper's Figs. 4, 6).
+
+One panel per condition: walls, interest points as red X's, start squares, and
+each robot's path read from the first game's recording, coloured by its policy.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+from deploy.conditions import policy_kind
+
+
+def read_paths(rrd: str | Path) -> dict[str, list[tuple[float, float]]]:
+    """Each robot's path from a recording: its truth poses (or tracked poses, if no truth)."""
+    from swarm import messages
+    from swarm import rrd as rrd_reader
+
+    truth: dict[str, list[tuple[float, float]]] = {}
+    pose: dict[str, list[tuple[float, float]]] = {}
+    for key, msg in rrd_reader.read_messages(rrd):
+        if isinstance(msg, messages.Pose):
+            into = truth if key.endswith("/truth") else pose
+            into.setdefault(msg.robot, []).append((msg.x_m, msg.y_m))
+    return {r: truth.get(r) or pose.get(r, []) for r in sorted({*truth, *pose})}
+
+
+POLICY_COLOURS = {"mined": "c", "fixed": "tab:blue", "ttc": "tab:green", "none": "tab:gray"}
+ROBOT_STYLES = ("-", "--", ":", "-.")
+
+
+def plot_config(config: str, panels: Sequence[tuple[str, dict[str, str], str | None]],
+                out: Path) -> None:
+    """One figure for a configuration: a panel per (label, robot policies, recording)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from swarm.arena import load_game
+
+    game = load_game(config)
+    a = game.arena
+    fig, axes = plt.subplots(1, len(panels), figsize=(4.2 * len(panels), 3.4), squeeze=False)
+    for ax, (label, team, rrd) in zip(axes[0], panels, strict=True):
+        for w in a.walls:
+            ax.plot([w.x0, w.x1], [w.y0, w.y1], color="k", lw=2.5, solid_capstyle="butt")
+        for p in game.points:
+            ax.plot(p.x_m, p.y_m, "x", color="red", ms=8, mew=2)
+        for r in game.robots:
+            ax.plot(r.x_m, r.y_m, "s", mfc="none", mec="k", ms=10)
+        paths = read_paths(rrd) if rrd else {}
+        for i, (rid, path) in enumerate(paths.items()):
+            if not path:
+                continue
+            kind = policy_kind(team.get(rid, "none"))
+            xs, ys = zip(*path, strict=True)
+            ax.plot(xs, ys, ROBOT_STYLES[i % len(ROBOT_STYLES)],
+                    color=POLICY_COLOURS.get(kind, "tab:purple"), lw=1.4, label=f"{rid} ({kind})")
+        ax.set_title(f"{config}: {label}" + ("" if rrd else " (no recording)"), fontsize=10)
+        ax.set_xlim(-0.05, a.width_m + 0.05)
+        ax.set_ylim(-0.05, a.height_m + 0.05)
+        ax.set_aspect("equal")
+        ax.set_xticks([])
+        ax.set_yticks([])
+        if paths:
+            ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
