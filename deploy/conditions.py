@@ -7,16 +7,29 @@ A condition is a team policy spec, optionally with a label, ``LABEL:=SPEC``:
   ``clickswarm play``); ``*=POLICY`` names every other robot, so
   ``r1=mined:FILE,*=fixed`` is the paper's condition (b) in any configuration.
   A mined and a fixed team is ``one-of-each``; otherwise the label lists the
-  policies (``mixed-fixed-ttc``).
+  policies (``mixed-fixed-ttc``);
+- a player (the paper's Table 2): ``player:scripted:NAME`` -> ``player-NAME``, the
+  persona plays with the robots on ``none``, as in training games;
+  ``player:FILE.rrd[,FILE.rrd...]`` -> ``player-recorded``, recorded games whose
+  figures are read from the files (:mod:`deploy.players`), no game is run.
+
+The paper's Tables 2 and 3 need conditions a user may not have listed: the policy
+mined from a player on r1 only (the others ``none``), and one mined robot with a
+fixed one on the test cases; :func:`paper_conditions` adds them.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 
 DEFAULT_CONFIGS = ("A", "C", "D", "intersect", "close")
+TEST_CASES = ("intersect", "close")  # the paper's Fig. 5 and Table 3
 LABEL_SEP = ":="
+PLAYER = "player:"
+SCRIPTED = "scripted:"
+RECORDING_SUFFIXES = (".rrd", ".jsonl")
 
 
 @dataclass(frozen=True)
@@ -25,9 +38,33 @@ class Condition:
 
     label: str
     spec: str
+    configs: tuple[str, ...] | None = None  # run only on these (None: every configuration)
+
+    @property
+    def persona(self) -> str | None:
+        """``NAME`` of a ``player:scripted:NAME`` condition."""
+        rest = self.spec.removeprefix(PLAYER)
+        return rest.removeprefix(SCRIPTED) if rest.startswith(SCRIPTED) else None
+
+    @property
+    def recordings(self) -> tuple[Path, ...]:
+        """The files of a ``player:FILE,...`` condition."""
+        if not self.spec.startswith(PLAYER) or self.persona is not None:
+            return ()
+        return tuple(Path(p.strip()) for p in self.spec.removeprefix(PLAYER).split(","))
+
+    @property
+    def mined_file(self) -> str | None:
+        """``FILE`` of an every-robot ``mined:FILE`` condition."""
+        return self.spec.removeprefix("mined:") if self.spec.startswith("mined:") else None
+
+    def runs_on(self, config: str) -> bool:
+        return self.configs is None or config in self.configs
 
     def team(self, robots: Sequence[str]) -> str:
         """The spec as ``clickswarm play --policy`` takes it, for these robots."""
+        if self.spec.startswith(PLAYER):
+            return "none"
         if "=" not in self.spec:
             return self.spec
         named, default = [], None
@@ -50,7 +87,10 @@ def policy_kind(policy: str) -> str:
 
 def default_label(spec: str) -> str:
     """``fixed`` -> all-fixed, ``mined:F`` -> all-mined, ``ttc`` -> ttc, mined + fixed ->
-    one-of-each."""
+    one-of-each, ``player:scripted:NAME`` -> player-NAME, ``player:FILES`` -> player-recorded."""
+    if spec.startswith(PLAYER):
+        persona = Condition("", spec).persona
+        return f"player-{persona}" if persona else "player-recorded"
     if "=" not in spec:
         kinds = {policy_kind(spec)}
     else:
@@ -77,7 +117,9 @@ def parse_conditions(text: str) -> list[Condition]:
         label, spec = label.strip(), spec.strip()
         if not spec:
             raise ValueError(f"--policies: condition {raw!r} has no policy spec")
-        for part in spec.split(",") if "=" in spec else []:
+        if spec.startswith(PLAYER):
+            check_player(spec)
+        for part in spec.split(",") if "=" in spec and not spec.startswith(PLAYER) else []:
             if "=" not in part or not part.partition("=")[2].strip():
                 raise ValueError(f"--policies: {part!r} in {spec!r} is not ROBOT=POLICY "
                                  "(or *=POLICY)")
@@ -90,6 +132,68 @@ def parse_conditions(text: str) -> list[Condition]:
             raise ValueError(f"--policies: two conditions are named {label!r}; give each a "
                              f"label, LABEL{LABEL_SEP}SPEC")
     return conditions
+
+
+def check_player(spec: str) -> None:
+    """A ``player:`` spec names a known persona or recordings; ValueError says what is wrong."""
+    c = Condition("", spec)
+    if c.persona is not None:
+        from swarm_operator.personas import get_persona
+
+        try:
+            get_persona(c.persona)
+        except ValueError as exc:
+            raise ValueError(f"--policies: {spec!r}: {exc}") from None
+        return
+    for path in c.recordings:
+        if not str(path).endswith(RECORDING_SUFFIXES):
+            raise ValueError(f"--policies: {spec!r}: {str(path)!r} is not a recording; "
+                             "expected player:scripted:NAME or player:FILE.rrd[,FILE.rrd...]")
+
+
+def find(conditions: Sequence[Condition], spec: str) -> Condition | None:
+    """The condition with this spec (spaces aside), if any."""
+    want = spec.replace(" ", "")
+    return next((c for c in conditions if c.spec.replace(" ", "") == want), None)
+
+
+def r1_mined_spec(mined_file: str) -> str:
+    """The paper's Table 2 deployment: r1 on the mined policy, the others on ``none``."""
+    return f"r1=mined:{mined_file}"
+
+
+def one_of_each_spec(mined_file: str) -> str:
+    """The paper's Table 3 condition (b): r1 mined, the others fixed."""
+    return f"r1=mined:{mined_file},*=fixed"
+
+
+def paper_conditions(conditions: Sequence[Condition], configs: Sequence[str],
+                     players: Sequence[tuple[Condition, Condition, tuple[str, ...] | None]]
+                     ) -> list[Condition]:
+    """The conditions Tables 2 and 3 need that are not in ``conditions``: for each
+    (player, every-robot mined condition, player's configurations), r1 alone mined on the
+    player's configurations; for each every-robot mined condition, one of each on the test
+    cases among ``configs``."""
+    added: list[Condition] = []
+    labels = {c.label for c in conditions}
+
+    def add(spec: str, label: str, on: tuple[str, ...] | None) -> None:
+        if find([*conditions, *added], spec) is None:
+            while label in labels:
+                label += "+"
+            labels.add(label)
+            added.append(Condition(label, spec, on))
+
+    for _, mined, on in players:
+        assert mined.mined_file is not None
+        add(r1_mined_spec(mined.mined_file), "r1-" + mined.label.removeprefix("all-"), on)
+    cases = tuple(k for k in configs if k in TEST_CASES)
+    for mined in conditions:
+        if mined.mined_file is not None and cases:
+            add(one_of_each_spec(mined.mined_file),
+                "one-of-each" if mined.label == "all-mined" else f"{mined.label}-one-of-each",
+                cases)
+    return added
 
 
 def parse_configs(text: str) -> list[str]:

@@ -30,10 +30,12 @@ from deploy.conditions import (
     DEFAULT_CONFIGS,
     Condition,
     check_plan,
+    paper_conditions,
     parse_conditions,
     parse_configs,
 )
-from deploy.plots import plot_config
+from deploy.players import Pairing, RecordedGame, pair_players, read_player_games
+from deploy.plots import COMPARISON_PNG, comparison_figure, plot_config
 from deploy.tables import CORE_COLUMNS, tables_markdown, team_row
 
 log = logging.getLogger(__name__)
@@ -43,71 +45,124 @@ log = logging.getLogger(__name__)
 class ExperimentResult:
     rows: list[dict[str, Any]]
     tables: str
-    plots: list[Path]
+    plots: list[Path]  # the comparison figure, then one trajectory figure per configuration
     wall_time_s: float
+    conditions: list[Condition]  # as run: the given ones, then those the paper's tables need
+    pairings: list[Pairing]
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What an experiment will do, checked before any game runs."""
+
+    conditions: list[Condition]
+    robots: dict[str, list[str]]  # each configuration's robot ids
+    recorded: dict[str, list[RecordedGame]]  # a player:FILE condition's games
+    pairings: list[Pairing]
+
+
+def plan_experiment(conditions: Sequence[Condition], configs: Sequence[str],
+                    paper_tables: bool = True) -> Plan:
+    """Check every condition, read recorded players' games, pair players with the policies
+    mined from them and (``paper_tables``) add the conditions Tables 2 and 3 need."""
+    robots = check_plan(conditions, configs)
+    recorded = {c.label: read_player_games(c, configs) for c in conditions if c.recordings}
+    pairings = pair_players(conditions, recorded)
+    added: list[Condition] = []
+    if paper_tables:
+        played = {label: tuple(k for k in configs if any(g.config == k for g in games))
+                  for label, games in recorded.items()}
+        added = paper_conditions(conditions, configs, [
+            (x.player, x.mined, played.get(x.player.label, x.player.configs)) for x in pairings])
+        for c in added:
+            log.info("experiment: the paper's tables need %s (%s) on %s; added", c.label, c.spec,
+                     ", ".join(c.configs or configs))
+    return Plan([*conditions, *added], robots, recorded, pairings)
+
+
+def play_game(c: Condition, config: str, seed: int, team: str, rrd: Path | None,
+              max_sim_time_s: float) -> tuple[dict[str, Any] | None, str]:
+    """One lockstep game (the scripted player clicking, for a player condition); returns
+    (summary, "") or (None, what failed)."""
+    from swarm.launch import PlayOptions, play
+
+    launcher_lines = io.StringIO()
+    try:
+        with contextlib.redirect_stderr(launcher_lines):
+            return play(PlayOptions(
+                config=config, policy=team, seed=seed, mode="lockstep",
+                max_sim_time_s=max_sim_time_s, record=str(rrd) if rrd else None,
+                operator=f"scripted:{c.persona}" if c.persona else None)), ""
+    except (RuntimeError, TimeoutError) as exc:
+        log.warning("%s %s seed %d failed: %s; launcher said:\n%s", c.label, config, seed, exc,
+                    launcher_lines.getvalue())
+        return None, str(exc)
 
 
 def run_experiment(conditions: Sequence[Condition], configs: Sequence[str], games: int,
                    out: Path, seed_base: int = 1, record: bool = True,
                    max_sim_time_s: float = 600.0,
-                   progress: Callable[[str], None] | None = None) -> ExperimentResult:
+                   progress: Callable[[str], None] | None = None,
+                   paper_tables: bool = True) -> ExperimentResult:
     """Run every (condition, config, seed) game; write games.csv/json, tables.md and plots."""
     from swarm import policies
-    from swarm.launch import PlayOptions, play
 
     if games < 1:
         raise ValueError(f"--games is {games}, expected at least 1")
-    robots = check_plan(conditions, configs)
+    plan = plan_experiment(conditions, configs, paper_tables)
     out.mkdir(parents=True, exist_ok=True)
     start = time.monotonic()
     rows: list[dict[str, Any]] = []
     docs: list[dict[str, Any]] = []
     first_rrd: dict[tuple[str, str], str | None] = {}
-    total, n = len(conditions) * len(configs) * games, 0
+    runs = [(c, k, seed) for c in plan.conditions if not c.recordings
+            for k in configs if c.runs_on(k) for seed in range(seed_base, seed_base + games)]
+
+    def keep(c: Condition, config: str, seed: int, team: str, summary: dict[str, Any] | None,
+             shown: str, error: str = "") -> dict[str, Any]:
+        row = team_row(c, config, seed, summary, shown, error)
+        rows.append(row)
+        docs.append({"condition": c.label, "spec": c.spec, "team": team, "config": config,
+                     "seed": seed, "rrd": shown, "summary": summary, "error": error or None})
+        return row
+
+    for c in plan.conditions:
+        for g in plan.recorded.get(c.label, []):
+            keep(c, g.config, g.seed, "recorded", g.summary, str(g.path))
+            first_rrd.setdefault((c.label, g.config), str(g.path))
     with tempfile.TemporaryDirectory(prefix="clickswarm-experiment-") as tmp:
-        for c in conditions:
-            for config in configs:
-                team = c.team(robots[config])
-                for seed in range(seed_base, seed_base + games):
-                    n += 1
-                    name = f"{c.label}_{config}_{seed}.rrd"
-                    rrd = (out / "rrd" / name if record
-                           else Path(tmp) / name if seed == seed_base else None)
-                    if rrd is not None:
-                        rrd.parent.mkdir(parents=True, exist_ok=True)
-                    summary, error = None, ""
-                    launcher_lines = io.StringIO()
-                    try:
-                        with contextlib.redirect_stderr(launcher_lines):
-                                summary = play(PlayOptions(
-                                config=config, policy=team, seed=seed, mode="lockstep",
-                                max_sim_time_s=max_sim_time_s, record=str(rrd) if rrd else None))
-                    except (RuntimeError, TimeoutError) as exc:
-                        error = str(exc)
-                        log.warning("%s %s seed %d failed: %s; launcher said:\n%s", c.label,
-                                    config, seed, exc, launcher_lines.getvalue())
-                    shown = str(rrd.relative_to(out)) if record and rrd else ""
-                    row = team_row(c, config, seed, summary, shown, error)
-                    rows.append(row)
-                    docs.append({"condition": c.label, "spec": c.spec, "team": team,
-                                 "config": config, "seed": seed, "rrd": shown,
-                                 "summary": summary, "error": error or None})
-                    if seed == seed_base:
-                        first_rrd[(c.label, config)] = (str(rrd) if rrd and summary
-                                                        and rrd.exists() else None)
-                    if progress:
-                        progress(_progress_line(n, total, row))
+        for n, (c, config, seed) in enumerate(runs, 1):
+            team = c.team(plan.robots[config])
+            name = f"{c.label}_{config}_{seed}.rrd"
+            rrd = (out / "rrd" / name if record
+                   else Path(tmp) / name if seed == seed_base else None)
+            if rrd is not None:
+                rrd.parent.mkdir(parents=True, exist_ok=True)
+            summary, error = play_game(c, config, seed, team, rrd, max_sim_time_s)
+            row = keep(c, config, seed, team, summary,
+                       str(rrd.relative_to(out)) if record and rrd else "", error)
+            if seed == seed_base:
+                first_rrd[(c.label, config)] = (str(rrd) if rrd and summary and rrd.exists()
+                                                else None)
+            if progress:
+                progress(_progress_line(n, len(runs), row))
         _write_games(out, rows, docs)
-        tables = tables_markdown(rows, conditions, configs, games)
+        tables = tables_markdown(rows, plan.conditions, configs, games, plan.pairings)
         (out / "tables.md").write_text(tables, encoding="utf-8")
-        plots = []
+        plots = [out / COMPARISON_PNG]
+        comparison_figure(rows, plan.conditions, configs, plots[0])
         for config in configs:
-            panels = [(c.label, policies.parse_team(c.team(robots[config]), robots[config]),
-                       first_rrd.get((c.label, config))) for c in conditions]
+            panels = [(c.label, policies.parse_team(c.team(plan.robots[config]),
+                                                    plan.robots[config]),
+                       first_rrd.get((c.label, config))) for c in plan.conditions
+                      if (c.label, config) in first_rrd]
+            if not panels:
+                continue
             path = out / f"trajectories_{config}.png"
             plot_config(config, panels, path)
             plots.append(path)
-    return ExperimentResult(rows, tables, plots, time.monotonic() - start)
+    return ExperimentResult(rows, tables, plots, time.monotonic() - start, plan.conditions,
+                            plan.pairings)
 
 
 def _progress_line(n: int, total: int, row: dict[str, Any]) -> str:
@@ -150,10 +205,12 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
         "experiment", help="compare policies over many lockstep games (Tables 2-3, Figs. 4, 6)",
         description="Run every condition on every configuration for --games seeds, in lockstep "
                     "with one process per robot, and write games.csv, games.json, tables.md, "
-                    "trajectories_<config>.png and (with --record) rrd/*.rrd into --out.")
+                    "comparison.png, trajectories_<config>.png and (with --record) rrd/*.rrd "
+                    "into --out.")
     p.add_argument("--policies", required=True, metavar="SPEC[;SPEC...]",
                    help="conditions, ';'-separated; each a team spec (fixed, ttc, mined:FILE, "
-                   "r1=mined:FILE,*=fixed) optionally labelled LABEL:=SPEC")
+                   "r1=mined:FILE,*=fixed) or a player (player:scripted:NAME, "
+                   "player:FILE.rrd,...), optionally labelled LABEL:=SPEC")
     p.add_argument("--configs", default=",".join(DEFAULT_CONFIGS),
                    help="comma-separated configurations (default A,C,D,intersect,close)")
     p.add_argument("--games", default="15", help="games (seeds) per condition and "
@@ -165,6 +222,10 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
                    "first game per cell is recorded, to a temporary file, for the plots)")
     p.add_argument("--max-sim-time", default="600",
                    help="end a game at S sim s (default 600)")
+    p.add_argument("--paper-conditions", action=argparse.BooleanOptionalAction, default=True,
+                   help="add the conditions the paper's Tables 2 and 3 need and --policies "
+                   "lacks: r1 alone on a player's mined policy, one of each on intersect and "
+                   "close (default on)")
     p.set_defaults(func=run_experiment_command)
 
 
@@ -175,7 +236,8 @@ def run_experiment_command(args: argparse.Namespace) -> int:
     conditions = parse_conditions(args.policies)
     configs = parse_configs(args.configs)
     result = run_experiment(conditions, configs, games, args.out, seed_base, args.record,
-                            max_sim_time, progress=progress_to_stderr)
+                            max_sim_time, progress=progress_to_stderr,
+                            paper_tables=args.paper_conditions)
     print(result.tables)
     print(f"experiment: {len(result.rows)} games in {result.wall_time_s:.1f} s -> {args.out}",
           file=sys.stderr)

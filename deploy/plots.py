@@ -1,15 +1,19 @@
-"""The experiment's pictures: trajectories per configuration (the form of the paper's Figs. 4, 6).
+"""The experiment's pictures: trajectories per configuration (the form of the paper's Figs. 4, 6)
+and one comparison figure.
 
-One panel per condition: walls, interest points as red X's, start squares, and
-each robot's path read from the first game's recording, coloured by its policy.
+Trajectories: one panel per condition: walls, interest points as red X's, start
+squares, and each robot's path read from the first game's recording, coloured by
+its policy. Comparison: mission time and total pause time, a box per condition
+and configuration, so the spread over games shows.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
-from deploy.conditions import policy_kind
+from deploy.conditions import Condition, policy_kind
 
 
 def read_paths(rrd: str | Path) -> dict[str, list[tuple[float, float]]]:
@@ -67,6 +71,55 @@ def plot_config(config: str, panels: Sequence[tuple[str, dict[str, str], str | N
         if paths:
             ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+
+
+COMPARISON_PNG = "comparison.png"
+FIGURE_METRICS = (("sim_time_s", "mission time (s)"), ("pause_time_s", "total pause time (s)"))
+
+
+def comparison_figure(rows: Sequence[dict[str, Any]], conditions: Sequence[Condition],
+                      configs: Sequence[str], out: Path) -> None:
+    """Mission time and total pause time per condition and configuration, one box (median,
+    quartiles, whiskers to 1.5 IQR, each game a dot) per cell: the spread over games."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    ok = [r for r in rows if r["status"] == "ok"]
+    width = 0.8 / max(1, len(conditions))
+    colours = plt.get_cmap("tab10")
+    fig, axes = plt.subplots(len(FIGURE_METRICS), 1, sharex=True, squeeze=False,
+                             figsize=(2.0 + max(5.0, len(configs) * (1 + 0.25 * len(conditions))),
+                                      6.0))
+    for ax, (field, title) in zip(axes[:, 0], FIGURE_METRICS, strict=True):
+        for i, c in enumerate(conditions):
+            at, data = [], []
+            for j, config in enumerate(configs):
+                values = [float(r[field]) for r in ok
+                          if r["condition"] == c.label and r["config"] == config]
+                if values:
+                    at.append(j - 0.4 + width * (i + 0.5))
+                    data.append(values)
+            if not data:
+                continue
+            colour = colours(i % 10)
+            ax.boxplot(data, positions=at, widths=width * 0.8, patch_artist=True,
+                       showfliers=False, boxprops={"facecolor": colour, "alpha": 0.45},
+                       medianprops={"color": "k"})
+            for x, values in zip(at, data, strict=True):
+                ax.plot([x] * len(values), values, ".", color=colour, ms=4)
+            ax.plot([], [], "s", color=colour, alpha=0.6, label=c.label)
+        ax.set_ylabel(title)
+        ax.grid(axis="y", alpha=0.3)
+    axes[-1, 0].set_xticks(range(len(configs)), list(configs))
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), fontsize=8, loc="center right")
+    fig.suptitle("Mission time and total pause time over games, per condition and "
+                 "configuration", fontsize=10)
+    fig.tight_layout(rect=(0.0, 0.0, 0.8, 1.0))
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=100)
     plt.close(fig)

@@ -4,16 +4,32 @@ A game's team metrics sum over its robots (the paper's Table 3 counts both
 robots' pauses); a row also has every robot's own figures. Each table cell is
 "mean (sd)" over the games of one condition on one configuration: number of
 pauses, total pause time and average pause time = mean total / mean number, as
-in the paper, plus collisions, mission time and mission completion.
+in the paper, plus collisions, mission time and mission completion. Then the
+paper's Table 2 (a player against the policy mined from that player, both as the
+paper deployed it, r1 alone mined, and on every robot) and Table 3 (the test
+cases: both mined, one of each), our figures beside the paper's
+(:mod:`deploy.paper`), each with the game counts of both; and the fidelity of
+each mined policy to its player (collisions and mission time).
 """
 
 from __future__ import annotations
 
 import statistics
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
-from deploy.conditions import Condition, policy_kind
+from deploy import paper
+from deploy.conditions import (
+    TEST_CASES,
+    Condition,
+    find,
+    one_of_each_spec,
+    policy_kind,
+    r1_mined_spec,
+)
+from deploy.players import Pairing
+from deploy.plots import COMPARISON_PNG
 
 CORE_COLUMNS = ("condition", "spec", "config", "seed", "status", "mission_complete",
                 "sim_time_s", "wall_time_s", "collisions", "min_pair_distance_m", "pauses",
@@ -51,9 +67,18 @@ def mean_sd(values: Sequence[float]) -> str:
     return f"{statistics.fmean(values):.2f} ({sd:.2f})"
 
 
+METRICS = ("number of pauses", "total pause time (s)", "average pause time (s) = total / number",
+           "average pause time per game (s)", "collisions", "games with a collision",
+           "mission time (s), completed games", "mission completed")
+PAPER_METRICS = METRICS[:3]  # what the paper's Tables 2 and 3 give
+MAX_TIME_RATIO = 1.10  # fidelity: a mined policy's mission time within 10 % of its player's
+
+
 def cell_stats(rows: Sequence[dict[str, Any]]) -> dict[str, str]:
     """Every table cell for the games of one condition on one configuration."""
     ok = [r for r in rows if r["status"] == "ok"]
+    if not rows:
+        return dict.fromkeys(METRICS, "-")
     pauses = [float(r["pauses"]) for r in ok]
     totals = [float(r["pause_time_s"]) for r in ok]
     per_game = [float(r["average_pause_s"]) for r in ok if int(r["pauses"]) > 0]
@@ -76,29 +101,213 @@ def cell_stats(rows: Sequence[dict[str, Any]]) -> dict[str, str]:
 
 
 def tables_markdown(rows: Sequence[dict[str, Any]], conditions: Sequence[Condition],
-                    configs: Sequence[str], games: int) -> str:
+                    configs: Sequence[str], games: int,
+                    pairings: Sequence[Pairing] = ()) -> str:
     """tables.md: Tables 2 and 3 of the paper, one row per metric and condition."""
     cells = {(c.label, k): cell_stats([r for r in rows if r["condition"] == c.label
                                        and r["config"] == k])
              for c in conditions for k in configs}
-    metrics = list(next(iter(cells.values())).keys())
-    lines = ["# Policy comparison (the form of the paper's Tables 2 and 3)", "",
-             f"{games} game(s) per condition and configuration (seeds "
-             f"{min(int(r['seed']) for r in rows)}..{max(int(r['seed']) for r in rows)}), "
+    lines = ["# Policy comparison (paper, Tables 2 and 3)", "",
+             f"{games} game(s) per condition and configuration ({seed_range(rows, conditions)}), "
              "lockstep, one process per robot. Each cell is mean (standard deviation) over "
              "games of the team's figures (summed over its robots); average pause time is "
              "mean total pause time / mean number of pauses, as in the paper.", "",
-             "Conditions:", ""]
-    lines += [f"- **{c.label}**: `{c.spec}`" for c in conditions]
+             f"![mission time and total pause time per condition and configuration]"
+             f"({COMPARISON_PNG})", "", "Conditions:", ""]
+    lines += [f"- **{c.label}**: `{c.spec}`" + _condition_note(c) for c in conditions]
     lines += ["", "| metric | condition | " + " | ".join(configs) + " |",
               "|---|---|" + "---|" * len(configs)]
-    for m in metrics:
+    for m in METRICS:
         lines.append(f"| **{m}** |" + " |" * (len(configs) + 1))
         for c in conditions:
             lines.append(f"| | {c.label} | "
                          + " | ".join(cells[(c.label, k)][m] for k in configs) + " |")
-    lines += ["", *by_policy_markdown(rows, conditions, configs)]
-    return "\n".join(lines)
+    lines += ["", *by_policy_markdown(rows, conditions, configs),
+              *table2_markdown(rows, conditions, configs, pairings),
+              *table3_markdown(rows, conditions, configs),
+              *fidelity_markdown(rows, configs, pairings)]
+    return "\n".join(lines).rstrip() + "\n"
+
+
+def _condition_note(c: Condition) -> str:
+    if c.recordings:
+        return f" (recorded games, not run: {len(c.recordings)} file(s))"
+    if c.persona:
+        return f" (the scripted player {c.persona} clicks, every robot on none)"
+    return f" (added for the paper's tables; run on {', '.join(c.configs)})" if c.configs else ""
+
+
+def seed_range(rows: Sequence[dict[str, Any]], conditions: Sequence[Condition]) -> str:
+    """"seeds A..B" of the games run (recorded games keep their own seeds)."""
+    recorded = {c.label for c in conditions if c.recordings}
+    seeds = [int(r["seed"]) for r in rows if r["condition"] not in recorded]
+    return f"seeds {min(seeds)}..{max(seeds)}" if seeds else "no games run"
+
+
+def _of(rows: Sequence[dict[str, Any]], c: Condition | None,
+        configs: Sequence[str]) -> list[dict[str, Any]]:
+    return [] if c is None else [r for r in rows if r["condition"] == c.label
+                                 and r["config"] in configs]
+
+
+def _games(rows: Sequence[dict[str, Any]]) -> str:
+    return str(sum(1 for r in rows if r["status"] == "ok"))
+
+
+def _paper_vs_ours(columns: Sequence[tuple[paper.PaperCell | None, Sequence[dict[str, Any]]]]
+                   ) -> list[list[str]]:
+    """Table rows (metric first) for columns of (the paper's cell or None, our games)."""
+    ours = [cell_stats(rows) for _, rows in columns]
+    out = []
+    for i, m in enumerate(METRICS):
+        cells = []
+        for (cell, _), stats in zip(columns, ours, strict=True):
+            if cell is not None:
+                cells.append((cell.pauses, cell.total_s, cell.average_s)[i]
+                             if i < len(PAPER_METRICS) else "-")
+            cells.append(stats[m])
+        out.append([m, *cells])
+    games = []
+    for cell, rows in columns:
+        if cell is not None:
+            games.append(cell.games)
+        games.append(_games(rows))
+    out.append(["games", *games])
+    return out
+
+
+def table2_markdown(rows: Sequence[dict[str, Any]], conditions: Sequence[Condition],
+                    configs: Sequence[str], pairings: Sequence[Pairing]) -> list[str]:
+    """The paper's Table 2 for each player condition: the player's games against the policy
+    mined from that player, on r1 alone (the others none) and on every robot, pooled over the
+    configurations the player played."""
+    lines = []
+    for p in conditions:
+        if p.persona is None and not p.recordings:
+            continue
+        mine = [r for r in rows if r["condition"] == p.label]
+        on = [k for k in configs if any(r["config"] == k for r in mine)]
+        head = ["human player #1 (paper)", f"{p.label} (ours)"]
+        columns: list[tuple[paper.PaperCell | None, Sequence[dict[str, Any]]]] = [
+            (paper.TABLE2_PLAYER, _of(rows, p, on))]
+        notes = []
+        for pair in (x for x in pairings if x.player == p):
+            assert pair.mined.mined_file is not None
+            r1 = find(conditions, r1_mined_spec(pair.mined.mined_file))
+            head += ["mined policy, one robot (paper)", f"{r1.label if r1 else 'r1 mined'} (ours)",
+                     f"{pair.mined.label}, every robot (ours)"]
+            columns += [(paper.TABLE2_MINED, _of(rows, r1, on)), (None, _of(rows, pair.mined, on))]
+            notes.append(pair.note)
+        lines += [f"## Table 2: {p.label} against the policy mined from that player", "",
+                  f"Pooled over the configurations {p.label} played ({', '.join(on) or 'none'}). "
+                  "The paper's human player #1 played 5 games; its mined policy ran on one robot "
+                  "(the others without avoidance) in 15. "
+                  + (" ".join(n + "." for n in notes) if notes else
+                     "No mined policy from this player among the conditions."), "",
+                  "| metric | " + " | ".join(head) + " |", "|---|" + "---|" * len(head)]
+        lines += ["| " + " | ".join(r) + " |" for r in _paper_vs_ours(columns)]
+        lines.append("")
+    return lines
+
+
+def table3_markdown(rows: Sequence[dict[str, Any]], conditions: Sequence[Condition],
+                    configs: Sequence[str]) -> list[str]:
+    """The paper's Table 3 for each every-robot mined condition, on the test cases: (a) both
+    mined, (b) one of each (r1 mined, the other fixed); our both-fixed beside."""
+    cases = [k for k in configs if k in TEST_CASES]
+    lines: list[str] = []
+    for a in conditions:
+        if a.mined_file is None or not cases:
+            continue
+        b = find(conditions, one_of_each_spec(a.mined_file))
+        fixed = find(conditions, "fixed")
+        named: list[tuple[str, Condition | None, str | None]] = [
+            ("(a) both mined", a, "both mined"), ("(b) one of each", b, "one of each")]
+        named += [("both fixed", fixed, None)] if fixed else []
+        head = [f"{k} ({who})" for k in cases for who in ("paper", "ours")]
+        lines += [f"## Table 3: the test cases, {a.label} and one of each", "",
+                  f"(a) `{a.spec}`; (b) `{b.spec if b else one_of_each_spec(a.mined_file)}`"
+                  + ("" if b else " (not run)") + ". The paper does not say how many games "
+                  "its Table 3 averages.", "",
+                  "| metric | condition | " + " | ".join(head) + " |",
+                  "|---|---|" + "---|" * len(head)]
+        body = {name: _paper_vs_ours([(paper.TABLE3[k][key] if key else paper.NOT_IN_PAPER,
+                                       _of(rows, c, [k])) for k in cases])
+                for name, c, key in named}
+        for i, metric in enumerate([*METRICS, "games"]):
+            lines.append(f"| **{metric}** |" + " |" * (len(head) + 1))
+            lines += [f"| | {name} | " + " | ".join(body[name][i][1:]) + " |"
+                      for name, _, _ in named]
+        lines.append("")
+    return lines
+
+
+@dataclass(frozen=True)
+class Fidelity:
+    """A player (teacher) against the policy mined from it (student) on one configuration
+    (``config`` "all": pooled)."""
+
+    player: str
+    mined: str
+    config: str
+    games: tuple[int, int]
+    collisions: tuple[int, int]
+    mission_time_s: tuple[float, float]  # mean over games; an unfinished game counts its end
+    completed: tuple[int, int]
+
+    @property
+    def time_ratio(self) -> float:
+        return self.mission_time_s[1] / self.mission_time_s[0] if self.mission_time_s[0] else 0.0
+
+    @property
+    def within(self) -> bool:
+        """At most the teacher's collisions, mission time within 10 % of the teacher's."""
+        return (self.collisions[1] <= self.collisions[0]
+                and abs(self.time_ratio - 1.0) <= MAX_TIME_RATIO - 1.0)
+
+
+def fidelity(rows: Sequence[dict[str, Any]], pairing: Pairing,
+             configs: Sequence[str]) -> list[Fidelity]:
+    """Per configuration both were played on, then pooled ("all")."""
+    teacher = [r for r in rows if r["condition"] == pairing.player.label and r["status"] == "ok"]
+    student = [r for r in rows if r["condition"] == pairing.mined.label and r["status"] == "ok"]
+    on = [k for k in configs if any(r["config"] == k for r in teacher)
+          and any(r["config"] == k for r in student)]
+
+    def one(config: str, ks: Sequence[str]) -> Fidelity:
+        t = [r for r in teacher if r["config"] in ks]
+        s = [r for r in student if r["config"] in ks]
+        return Fidelity(pairing.player.label, pairing.mined.label, config, (len(t), len(s)),
+                        (sum(int(r["collisions"]) for r in t),
+                         sum(int(r["collisions"]) for r in s)),
+                        (statistics.fmean(float(r["sim_time_s"]) for r in t),
+                         statistics.fmean(float(r["sim_time_s"]) for r in s)),
+                        (sum(1 for r in t if r["mission_complete"]),
+                         sum(1 for r in s if r["mission_complete"])))
+
+    return [one(k, [k]) for k in on] + ([one("all", on)] if len(on) > 1 else [])
+
+
+def fidelity_markdown(rows: Sequence[dict[str, Any]], configs: Sequence[str],
+                      pairings: Sequence[Pairing]) -> list[str]:
+    found = [f for p in pairings for f in fidelity(rows, p, configs)]
+    if not found:
+        return []
+    lines = ["## Fidelity: each player against the policy mined from that player", "",
+             "Player / mined policy on every robot, on the same configurations and seeds (for a "
+             "fair test, seeds the training games never saw). Mission time is the mean over the "
+             "games, an unfinished game counting its end time. Within: the mined policy's "
+             "collisions at most the player's and its mission time within 10 % of the "
+             "player's.", "",
+             "| player | mined | config | games | collisions | mission time (s) | ratio | "
+             "completed | within |", "|---|---|---|---|---|---|---|---|---|"]
+    for f in found:
+        lines.append(f"| {f.player} | {f.mined} | {f.config} | {f.games[0]} / {f.games[1]} | "
+                     f"{f.collisions[0]} / {f.collisions[1]} | {f.mission_time_s[0]:.2f} / "
+                     f"{f.mission_time_s[1]:.2f} | {f.time_ratio:.3f} | {f.completed[0]} / "
+                     f"{f.completed[1]} | {'yes' if f.within else 'no'} |")
+    lines.append("")
+    return lines
 
 
 def kind_totals(row: dict[str, Any]) -> dict[str, tuple[int, float]]:
