@@ -17,13 +17,14 @@ from deploy.conditions import Condition, policy_kind
 
 
 def read_paths(rrd: str | Path) -> dict[str, list[tuple[float, float]]]:
-    """Each robot's path from a recording: its truth poses (or tracked poses, if no truth)."""
+    """Each robot's path from a recording (.rrd or .jsonl): its truth poses (or tracked
+    poses, if no truth)."""
+    from miner.mine import read_recording
     from swarm import messages
-    from swarm import rrd as rrd_reader
 
     truth: dict[str, list[tuple[float, float]]] = {}
     pose: dict[str, list[tuple[float, float]]] = {}
-    for key, msg in rrd_reader.read_messages(rrd):
+    for key, msg in read_recording(rrd):
         if isinstance(msg, messages.Pose):
             into = truth if key.endswith("/truth") else pose
             into.setdefault(msg.robot, []).append((msg.x_m, msg.y_m))

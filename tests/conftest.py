@@ -9,6 +9,7 @@ import sys
 import threading
 import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
@@ -117,3 +118,16 @@ class Listener:
     def close(self) -> None:
         self.stop.set()
         self.thread.join(2)
+
+
+GOLDEN = Path(__file__).parent / "golden"
+
+
+def check_golden(name: str, text: str) -> None:
+    """``text`` equals tests/golden/NAME (CLICKSWARM_REGEN_GOLDEN=1 rewrites it)."""
+    path = GOLDEN / name
+    if os.environ.get("CLICKSWARM_REGEN_GOLDEN"):
+        path.parent.mkdir(exist_ok=True)
+        path.write_text(text)
+    assert path.exists(), f"golden file {path} missing; run with CLICKSWARM_REGEN_GOLDEN=1"
+    assert text == path.read_text()

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import check_golden
 
 from deploy.export import export, to_c, to_python
 from deploy.tree import MinedTree, collapse
@@ -19,8 +20,6 @@ from miner.report import Source, policy_doc
 from miner.synth import game_stream
 from miner.train import fit
 from miner.vectors import training_set
-
-GOLDEN = Path(__file__).parent / "golden"
 
 
 @pytest.fixture(scope="module")
@@ -121,15 +120,6 @@ def test_footprint_counts_the_collapsed_tree(mined):
         assert e.bytes == len(e.code.encode())
     assert json.loads(export(tree, "json").code)["footprint"]["nodes"] == small.node_count
     MinedTree.from_dict(json.loads(export(tree, "json").code))
-
-
-def check_golden(name: str, text: str) -> None:
-    path = GOLDEN / name
-    if os.environ.get("CLICKSWARM_REGEN_GOLDEN"):
-        path.parent.mkdir(exist_ok=True)
-        path.write_text(text)
-    assert path.exists(), f"golden file {path} missing; run with CLICKSWARM_REGEN_GOLDEN=1"
-    assert text == path.read_text()
 
 
 def test_exported_code_golden(mined):
