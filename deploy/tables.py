@@ -8,7 +8,7 @@ in the paper, plus collisions, mission time and mission completion. Then the
 paper's Table 2 (a player against the policy mined from that player, both as the
 paper deployed it, r1 alone mined, and on every robot) and Table 3 (the test
 cases: both mined, one of each), our figures beside the paper's
-(:mod:`deploy.paper`), each with the game counts of both; and the fidelity of
+(:mod:`miner.paper`), each with the game counts of both; and the fidelity of
 each mined policy to its player (collisions and mission time).
 """
 
@@ -19,7 +19,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from deploy import paper
 from deploy.conditions import (
     TEST_CASES,
     Condition,
@@ -30,6 +29,7 @@ from deploy.conditions import (
 )
 from deploy.players import Pairing
 from deploy.plots import COMPARISON_PNG
+from miner import paper
 
 CORE_COLUMNS = ("condition", "spec", "config", "seed", "status", "mission_complete",
                 "sim_time_s", "wall_time_s", "collisions", "min_pair_distance_m", "pauses",

@@ -13,11 +13,11 @@ from pathlib import Path
 import pytest
 from conftest import check_golden
 
-from deploy import paper
 from deploy.conditions import Condition, default_label, paper_conditions, parse_conditions
 from deploy.experiment import run_experiment
 from deploy.players import Pairing, click_pauses
 from deploy.tables import fidelity, tables_markdown, team_row
+from miner import paper
 from miner.game import Click
 from miner.mine import write_jsonl
 from swarm.features import FEATURES
