@@ -93,9 +93,9 @@ def comparison_figure(rows: Sequence[dict[str, Any]], conditions: Sequence[Condi
     ok = [r for r in rows if r["status"] == "ok"]
     width = 0.8 / max(1, len(conditions))
     colours = plt.get_cmap("tab10")
-    fig, axes = plt.subplots(len(FIGURE_METRICS), 1, sharex=True, squeeze=False,
-                             figsize=(2.0 + max(5.0, len(configs) * (1 + 0.25 * len(conditions))),
-                                      6.0))
+    legend_in = 1.8  # room for the legend, right of the plots
+    size = (legend_in + max(5.0, len(configs) * (1 + 0.25 * len(conditions))), 6.0)
+    fig, axes = plt.subplots(len(FIGURE_METRICS), 1, sharex=True, squeeze=False, figsize=size)
     for ax, (field, title) in zip(axes[:, 0], FIGURE_METRICS, strict=True):
         for i, c in enumerate(conditions):
             at, data = [], []
@@ -120,7 +120,7 @@ def comparison_figure(rows: Sequence[dict[str, Any]], conditions: Sequence[Condi
     fig.legend(*axes[0, 0].get_legend_handles_labels(), fontsize=8, loc="center right")
     fig.suptitle("Mission time and total pause time over games, per condition and "
                  "configuration", fontsize=10)
-    fig.tight_layout(rect=(0.0, 0.0, 0.8, 1.0))
+    fig.tight_layout(rect=(0.0, 0.0, 1.0 - legend_in / size[0], 1.0))
     out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(out, dpi=100)
     plt.close(fig)
