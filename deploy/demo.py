@@ -9,8 +9,9 @@
    and C into ``deploy/``, footprints printed; the agents load the exported JSON.
 4. Comparison (sections 4 and 5), on seeds the training never saw (from 101):
    all-fixed, all-mined, one-of-each (r1 mined, the others fixed: the paper's
-   condition (b)), ttc and the first player itself over A, C, D, intersect and
-   close (:mod:`deploy.experiment`, which adds r1 alone mined for Table 2).
+   condition (b)) and ttc over A, C, D, intersect and close, and the first player
+   itself on A, C and D, as it trained (:mod:`deploy.experiment`, which adds r1
+   alone mined there for Table 2).
 5. Fidelity (the same seeds): every other player against the policy mined from
    it on A, C and D; the first player's comes from the comparison.
 
@@ -222,7 +223,8 @@ def run_demo(out: Path, plan: DemoPlan) -> int:
     mined = f"mined:{deployed_json.resolve()}"
     conditions = [Condition("all-fixed", "fixed"), Condition("all-mined", mined),
                   Condition("one-of-each", f"r1={mined},*=fixed"), Condition("ttc", "ttc"),
-                  Condition(f"player-{first.removeprefix('scripted:')}", f"player:{first}")]
+                  Condition(f"player-{first.removeprefix('scripted:')}", f"player:{first}",
+                            TRAINING_CONFIGS)]
     say(f"demo: 4/5 comparison -> {out / 'comparison'}")
     result = run_experiment(conditions, COMPARISON_CONFIGS, plan.comparison_games,
                             out / "comparison", seed_base=UNSEEN_SEED_BASE,

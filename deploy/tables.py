@@ -132,9 +132,10 @@ def tables_markdown(rows: Sequence[dict[str, Any]], conditions: Sequence[Conditi
 def _condition_note(c: Condition) -> str:
     if c.recordings:
         return f" (recorded games, not run: {len(c.recordings)} file(s))"
+    where = f"; run on {', '.join(c.configs)}" if c.configs else ""
     if c.persona:
-        return f" (the scripted player {c.persona} clicks, every robot on none)"
-    return f" (added for the paper's tables; run on {', '.join(c.configs)})" if c.configs else ""
+        return f" (the scripted player {c.persona} clicks, every robot on none{where})"
+    return f" (added for the paper's tables{where})" if c.configs else ""
 
 
 def seed_range(rows: Sequence[dict[str, Any]], conditions: Sequence[Condition]) -> str:
