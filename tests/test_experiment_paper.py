@@ -14,7 +14,8 @@ import pytest
 from conftest import check_golden
 
 from deploy.conditions import Condition, default_label, paper_conditions, parse_conditions
-from deploy.experiment import run_experiment
+from deploy.demo import summary_lines
+from deploy.experiment import ExperimentResult, run_experiment
 from deploy.players import Pairing, click_pauses
 from deploy.tables import fidelity, tables_markdown, team_row
 from miner import paper
@@ -34,7 +35,8 @@ def run_cli(*args: str, timeout: float = 180.0) -> subprocess.CompletedProcess:
 
 def one_split_policy(path: Path, range_cm: float = 30.0) -> str:
     """A policy file whose tree is ``range_cm <= 30: action``, naming no operator."""
-    doc = {"format": "clickswarm-policy", "version": 1, "features": list(FEATURES),
+    doc = {"format": "clickswarm-policy", "version": 1,
+           "features": [{"name": f} for f in FEATURES],
            "classes": ["no_action", "action"],
            "tree": {"children_left": [1, -1, -1], "children_right": [2, -1, -1],
                     "feature": [0, -2, -2], "threshold": [range_cm, -2.0, -2.0],
@@ -224,3 +226,22 @@ def test_tables_hold_table_2_table_3_and_fidelity(scripted):
     assert "| | (b) one of each | not stated | 1 |" in tables
     assert "| player-ranger | all-mined | intersect | 1 / 1 |" in tables
     assert (scripted / "comparison.png").read_bytes()[:8] == PNG
+
+
+def test_demo_summary_is_short_and_says_everything(tmp_path):
+    rows, conditions, pairings = golden_rows()
+    result = ExperimentResult(rows, "", [], 1.0, conditions, pairings)
+    found = fidelity(rows, pairings[0], ["A", "intersect"])
+    policy = Path(one_split_policy(tmp_path / "policy.json"))
+    lines = summary_lines(result, found, {"scripted:ranger": policy}, "scripted:ranger",
+                          tmp_path / "index.md")
+    text = "\n".join(lines)
+    assert len(lines) < 25
+    assert any(ln.split()[:3] == ["all-mined", "1", "in"] and "45.0 / 16.5" in ln
+               for ln in lines), text
+    assert any(ln.startswith("one-of-each") and " - / 14.8 " in ln for ln in lines), text
+    assert ("player-ranger: collisions 1 / 1, mission time 27.8 / 30.8 s (x1.108) over 4 / 4 "
+            "games: NOT within") in text
+    assert "demo: tree mined from scripted:ranger (deployed):" in text
+    assert "  range_cm <= 30: action (5)" in text and "  range_cm > 30: no_action (10)" in text
+    assert f"demo: report in {tmp_path / 'index.md'}" in text
