@@ -308,6 +308,7 @@ class World:
                 self.max_late_s = max(self.max_late_s, late_s)
                 if late_s > 0.5 * o.dt_s / o.speed:
                     self.late_ticks += 1
+                    log.info("tick %d sent %.0f ms late", self.seq, 1000 * late_s)
             self.publish(self.keys.clock, Tick(seq=self.seq, t_s=self.t_s, dt_s=o.dt_s,
                                                mode=o.mode))  # type: ignore[arg-type]
             if o.mode == "lockstep":
