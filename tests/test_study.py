@@ -37,7 +37,8 @@ def test_the_games_go_ready_playing_ready_then_mining_and_done(tmp_path: Path) -
     study.start()
     study.finish(3, SUMMARY)
     assert study.state == "mining" and study.k == 2
-    assert study.to_mine() == [tmp_path / "bob" / "close-2.rrd"]  # game 1 had no click
+    assert study.to_mine() == [tmp_path / "bob" / "intersect-1.rrd",  # mine skips game 1,
+                               tmp_path / "bob" / "close-2.rrd"]  # which had no click
     study.mined(tmp_path / "bob" / "report.md", "mined 1 game(s)")
     assert study.status()["state"] == "done"
     assert study.status()["report"] == str(tmp_path / "bob" / "report.md")

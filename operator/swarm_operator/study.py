@@ -9,7 +9,8 @@ player's name, "game k of N" and a start button, and each game starts when the
 player presses it. Every Command carries the player's name in ``issued_by``.
 Game k is played by the launcher (:func:`swarm.launch.play`) on a router the
 study keeps for all its games, and recorded to ``OUT/NAME/<config>-<k>.rrd``.
-At the end the player's games with a click are mined (``mine --by-operator``)
+At the end the player's games are mined (``mine --by-operator``; a game without a click is
+skipped and listed in the report)
 into ``OUT/NAME/`` (report.md, policy.json, range.png, train.arff) and the
 report's path is printed. Several players' studies mined together
 (``clickswarm mine OUT/*/*.rrd --by-operator --out OUT``) give one policy per player.
@@ -114,8 +115,8 @@ class Study:
         self.last = note or self.last
 
     def to_mine(self) -> list[Path]:
-        """The recordings with a click (``mine`` refuses a recording without one)."""
-        return [p.recording for p in self.played if p.clicks]
+        """Every game's recording (``mine`` skips, and lists, a game without a click)."""
+        return [p.recording for p in self.played]
 
     def status(self) -> dict[str, Any]:
         """What the page shows."""
@@ -129,15 +130,14 @@ def mine(study: Study) -> tuple[Path | None, str]:
     from miner.mine import mine_files
 
     files = study.to_mine()
-    if not files:
-        return None, f"no game of {study.player} had a click: nothing to mine"
     try:
         mined = mine_files(files, study.out, by_operator=True)
     except ValueError as exc:
         return None, f"nothing mined: {exc}"
     ours = {m.operator: m for m in mined}[study.player]
     cv = ours.doc["metrics"]["cross_validation"]
-    return ours.out / "report.md", (f"mined {len(files)} game(s) of {study.player}: "
+    used = len(files) - len(ours.doc.get("skipped", []))
+    return ours.out / "report.md", (f"mined {used} game(s) of {study.player}: "
                                     f"{ours.doc['training']['instances']} instances, "
                                     f"cross-validation {cv['correct_pct']:.1f} % correct")
 
