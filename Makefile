@@ -42,3 +42,5 @@ bench: $(STAMP)
 	$(VPY) bench/policy_speed.py
 	$(VPY) bench/miner_speed.py
 	$(VPY) bench/recorder_load.py
+	$(VPY) bench/bus_speed.py
+	$(VPY) bench/ros2_drive.py --skip-game
