@@ -106,8 +106,7 @@ class AgentOptions:
 
     def ros2_wire_of(self) -> ros2.Wire:
         """The ROS 2 wire of a ``ros2:NAMESPACE`` drive."""
-        domain = ros2.default_domain() if self.ros2_domain is None else self.ros2_domain
-        return ros2.Wire(self.ros2_wire, domain, self.drive.removeprefix("ros2:"))
+        return ros2.Wire(self.ros2_wire, self.ros2_domain, self.drive.removeprefix("ros2:"))
 
 
 @dataclass
@@ -122,10 +121,7 @@ class Agent:
 
     def __init__(self, options: AgentOptions, game: GameConfig, keys: bus.Keys,
                  drive: Drive | None = None) -> None:
-        ids = [r.id for r in game.robots]
-        if options.robot not in ids:
-            raise ValueError(f"--id {options.robot}: not a robot of game {game.name} "
-                             f"({', '.join(ids)}; --robots N adds more)")
+        game.start(options.robot)
         self.id = options.robot
         self.options = options
         self.game = game
@@ -462,9 +458,8 @@ def bus_keys(keys: bus.Keys, robot: str) -> tuple[list[str], list[str]]:
 
 def sim_drive(options: AgentOptions, game: GameConfig) -> SimDrive:
     """The simulated body at the robot's start place, with the seed's start noise."""
-    ids = [r.id for r in game.robots]
-    start = game.robots[ids.index(options.robot)]
-    rng = np.random.default_rng([options.seed, ids.index(options.robot)])
+    start = game.start(options.robot)
+    rng = np.random.default_rng([options.seed, game.robots.index(start)])
     dx, dy = (float(v) for v in rng.uniform(-START_NOISE_M, START_NOISE_M, 2))
     yaw = wrap(start.yaw_rad + float(rng.uniform(-START_NOISE_RAD, START_NOISE_RAD)))
     return SimDrive(start.x_m + dx, start.y_m + dy, yaw)
@@ -477,10 +472,7 @@ def open_drive(options: AgentOptions, game: GameConfig, session: Any) -> Iterato
     if options.drive == "sim":
         yield sim_drive(options, game)
         return
-    ids = [r.id for r in game.robots]
-    if options.robot not in ids:
-        raise ValueError(f"--id {options.robot}: not a robot of game {game.name}")
-    start = game.robots[ids.index(options.robot)]
+    start = game.start(options.robot)
     origin = OdomFrame.parse(options.odom_origin) if options.odom_origin else \
         OdomFrame(start.x_m, start.y_m, start.yaw_rad)
     wire = options.ros2_wire_of()

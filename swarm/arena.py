@@ -153,6 +153,14 @@ class GameConfig:
     def grid(self) -> Grid:
         return self.arena.grid()
 
+    def start(self, robot: str, flag: str = "--id") -> RobotStart:
+        """The start place of ``robot``; ValueError naming the flag when it is not one."""
+        for r in self.robots:
+            if r.id == robot:
+                return r
+        raise ValueError(f"{flag} {robot}: not a robot of game {self.name} "
+                         f"({', '.join(r.id for r in self.robots)}; --robots N adds more)")
+
     def with_robots(self, n: int) -> GameConfig:
         """This configuration with ``n`` robots: extra ones get free start places."""
         if n < 1:

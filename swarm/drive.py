@@ -194,7 +194,6 @@ class Ros2Drive:
         self._lock = threading.Lock()
         self._ready = threading.Event()
         self._state: DriveState | None = None
-        self._last_xy: tuple[float, float] | None = None
         self.travelled_m = 0.0
         self.dropped = 0
         self.reports = 0
@@ -224,9 +223,8 @@ class Ros2Drive:
     def on_odometry(self, x: float, y: float, yaw: float, v: float, w: float) -> None:
         ax, ay, ayaw = self.origin.to_arena(x, y, yaw)
         with self._lock:
-            if self._last_xy is not None:
-                self.travelled_m += math.hypot(ax - self._last_xy[0], ay - self._last_xy[1])
-            self._last_xy = (ax, ay)
+            if self._state is not None:
+                self.travelled_m += math.hypot(ax - self._state.x_m, ay - self._state.y_m)
             self._state = DriveState(ax, ay, ayaw, v * math.cos(ayaw), v * math.sin(ayaw))
             self.reports += 1
         self._ready.set()

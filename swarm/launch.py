@@ -243,8 +243,7 @@ def check(o: PlayOptions) -> dict[str, str]:
             raise ValueError("--drive ros2 --tracker synthetic: the synthetic camera draws "
                              "sim truth, which ROS 2 robots do not have; use video:PATH or "
                              "device:N")
-        ros2.Wire(o.ros2_wire, ros2.default_domain() if o.ros2_domain is None
-                  else o.ros2_domain)
+        ros2.Wire(o.ros2_wire, o.ros2_domain)
     return team
 
 

@@ -137,16 +137,18 @@ class QoS:
 
 @dataclass(frozen=True)
 class Wire:
-    """Where a robot's topics are: the convention, the ROS domain and the namespace."""
+    """Where a robot's topics are: the convention, the ROS domain (None: ``ROS_DOMAIN_ID``,
+    else 0) and the namespace."""
 
     kind: str = "rmw_zenoh"
-    domain: int = 0
+    domain: int | None = None  # an int once built (__post_init__)
     namespace: str = "/"
 
     def __post_init__(self) -> None:
         if self.kind not in WIRES:
             raise ValueError(f"--ros2-wire {self.kind}: expected one of {', '.join(WIRES)}")
-        check_domain(self.domain)
+        domain = default_domain() if self.domain is None else check_domain(self.domain)
+        object.__setattr__(self, "domain", domain)
         object.__setattr__(self, "namespace", namespace_of(self.namespace))
 
     def topic(self, name: str) -> str:
@@ -284,8 +286,7 @@ class Node:
         self._ids = itertools.count(0)
         self.node_id = next(self._ids)
         self._tokens: list[Any] = []
-        self._handles: list[Any] = []
-        self._publishers: list[Publisher] = []
+        self._handles: list[Any] = []  # subscribers and publishers, undeclared on close
         if wire.kind == "rmw_zenoh":
             self._declare_token(liveliness_key(wire, self.zid, self.node_id, self.node_id,
                                                "NN", name))
@@ -301,7 +302,7 @@ class Node:
 
     def publisher(self, topic: str, msgtype: str, qos: QoS = QoS()) -> Publisher:
         pub = Publisher(self, topic, msgtype, qos)
-        self._publishers.append(pub)
+        self._handles.append(pub)
         return pub
 
     def subscribe(self, topic: str, msgtype: str, callback: Callable[[Any], None],
@@ -324,13 +325,9 @@ class Node:
         return key
 
     def close(self) -> None:
-        for handle in self._handles:
+        for handle in (*self._handles, *self._tokens):
             handle.undeclare()
-        for pub in self._publishers:
-            pub.undeclare()
-        for token in self._tokens:
-            token.undeclare()
-        self._handles, self._publishers, self._tokens = [], [], []
+        self._handles, self._tokens = [], []
 
 
 def connect_base(session: zenoh.Session, wire: Wire, node_name: str,

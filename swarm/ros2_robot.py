@@ -97,13 +97,8 @@ class RobotOptions:
 def main(options: RobotOptions, bus_options: bus.BusOptions,
          stop: threading.Event | None = None) -> int:
     game = load_game(options.config, options.robots)
-    ids = [r.id for r in game.robots]
-    if options.robot not in ids:
-        raise ValueError(f"--robot {options.robot}: not a robot of game {game.name} "
-                         f"({', '.join(ids)})")
-    start = game.robots[ids.index(options.robot)]
-    domain = ros2.default_domain() if options.domain is None else options.domain
-    wire = ros2.Wire(options.wire, domain, options.namespace)
+    start = game.start(options.robot, "--robot")
+    wire = ros2.Wire(options.wire, options.domain, options.namespace)
     base = DiffDriveBase()
     lock = threading.Lock()
     counts = {"cmd_vel": 0, "dropped": 0}

@@ -91,7 +91,7 @@ class _Robot:
     alive: bool = False
     lost: bool = False
     state: RobotState | None = None
-    truth: Pose | None = None
+    judged: Pose | None = None  # the latest pose the referee judges (truth, or pose)
     assigned: list[str] = field(default_factory=list)
     joined_at: int = -1  # tick at which it (re)joined: not waited for before the next one
     lost_at: int = -1  # tick at which it was lost
@@ -149,7 +149,7 @@ class World:
                 self._rejoin(msg.robot)
         elif isinstance(msg, Pose) and parts[2] == self.options.referee \
                 and parts[1] == msg.robot and msg.robot in self.robots:
-            self.robots[msg.robot].truth = msg
+            self.robots[msg.robot].judged = msg
             self.referee_sources.add(msg.source)
         elif isinstance(msg, Bid) and parts[2] == msg.robot:
             self.bids[msg.robot] = msg
@@ -264,9 +264,9 @@ class World:
         return robots_done and others_done
 
     def referee(self) -> None:
-        truths = [(r, s.truth) for r, s in sorted(self.robots.items()) if s.truth is not None]
-        for i, (a, pa) in enumerate(truths):
-            for b, pb in truths[i + 1:]:
+        judged = [(r, s.judged) for r, s in sorted(self.robots.items()) if s.judged is not None]
+        for i, (a, pa) in enumerate(judged):
+            for b, pb in judged[i + 1:]:
                 d = math.hypot(pa.x_m - pb.x_m, pa.y_m - pb.y_m)
                 self.min_pair_m = min(self.min_pair_m, d)
                 pair = (a, b)
