@@ -19,21 +19,18 @@ from __future__ import annotations
 import logging
 import os
 import signal
-import socket
 import subprocess
 import sys
 import tempfile
 import threading
 import time
-import urllib.error
 import urllib.parse
-import urllib.request
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import IO
 
-from swarm.launch import die_with_parent, free_port
+from swarm.launch import die_with_parent, free_port, http_ok, listens
 from swarm.recorder import rerun_command
 
 log = logging.getLogger(__name__)
@@ -88,24 +85,11 @@ def _wait_ready(proc: subprocess.Popen, grpc_port: int, web_port: int, timeout_s
             lines = [ln for ln in errors.read().splitlines() if ln.strip()]
             raise RuntimeError(f"the rerun web viewer exited with status {proc.returncode}"
                                + (f": {lines[-1].strip()}" if lines else ""))
-        if _listens(grpc_port) and _answers(f"http://{HOST}:{web_port}/"):
+        if listens(grpc_port) and http_ok(f"http://{HOST}:{web_port}/"):
             return
         time.sleep(0.1)
     raise TimeoutError(f"the rerun web viewer did not answer on {HOST}:{web_port} "
                        f"within {timeout_s:g} s")
-
-
-def _listens(port: int) -> bool:
-    with socket.socket() as s:
-        return s.connect_ex((HOST, port)) == 0
-
-
-def _answers(url: str) -> bool:
-    try:
-        with urllib.request.urlopen(url, timeout=1.0) as reply:
-            return bool(reply.status == 200)
-    except (urllib.error.URLError, OSError):
-        return False
 
 
 def stop(proc: subprocess.Popen, timeout_s: float = 5.0) -> None:
