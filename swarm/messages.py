@@ -10,7 +10,6 @@ drop (see :class:`DropCounter`); a bad payload never changes a process's state.
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections import Counter
 from typing import Annotated, Any, Literal, TypeVar, get_args
@@ -23,38 +22,26 @@ RobotId = Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z][A-Za-z0-9_-]{0,31}$")]
 Name = Annotated[str, msgspec.Meta(max_length=256)]
 
 
-_FLOATS: dict[type, tuple[str, ...]] = {}
+# every float on the bus is finite: msgspec checks the bounds while it decodes, in C (NaN
+# fails every comparison, and JSON numbers beyond them, such as 1e999, are out of range),
+# so a decode runs no Python per message
+Real = Annotated[float, msgspec.Meta(ge=-1e300, le=1e300)]
 
 
 class MessageError(ValueError):
     """A payload that is not a valid message of the expected type."""
 
 
-def _float_fields(cls: type) -> tuple[str, ...]:
-    """The fields of ``cls`` that can hold a float, the ones that can be non-finite."""
-    return tuple(f.name for f in msgspec.structs.fields(cls)
-                 if any(t is float for t in (f.type, *get_args(f.type))))
-
-
 class _Message(msgspec.Struct, frozen=True, forbid_unknown_fields=True):
-    def __post_init__(self) -> None:
-        # runs on every decode, that is N times per message sent to N robots: the float
-        # fields are looked up once per class, and ``v - v`` is 0.0 only for a finite float
-        names = _FLOATS.get(type(self))
-        if names is None:
-            names = _FLOATS[type(self)] = _float_fields(type(self))
-        for name in names:
-            value = getattr(self, name)
-            if value is not None and value - value != 0.0:
-                raise ValueError(f"field {name!r} is {value}, expected a finite number")
+    """A bus message: strict JSON, no unknown fields, every float finite."""
 
 
 class Tick(_Message, frozen=True):
     """The world clock: tick ``seq`` is world time ``t_s``; agents step to it."""
 
     seq: int
-    t_s: float
-    dt_s: float
+    t_s: Real
+    dt_s: Real
     mode: Literal["lockstep", "realtime"]
 
 
@@ -63,12 +50,12 @@ class Pose(_Message, frozen=True):
 
     robot: RobotId
     seq: int
-    t_s: float
-    x_m: float
-    y_m: float
-    yaw_rad: float
-    vx_mps: float
-    vy_mps: float
+    t_s: Real
+    x_m: Real
+    y_m: Real
+    yaw_rad: Real
+    vx_mps: Real
+    vy_mps: Real
     source: Literal["sim", "tracker", "odom"]
 
 
@@ -77,17 +64,17 @@ class RobotState(_Message, frozen=True):
 
     robot: RobotId
     seq: int
-    t_s: float
+    t_s: Real
     mode: Literal["idle", "moving", "paused", "done", "lost"]
     paused_by: Literal["", "operator", "policy", "right_of_way", "failsafe"]
     policy: Name
     goal: Name
-    remaining_m: float
-    wp_x_m: float = 0.0
-    wp_y_m: float = 0.0
+    remaining_m: Real
+    wp_x_m: Real = 0.0
+    wp_y_m: Real = 0.0
     pauses: int = 0
-    pause_time_s: float = 0.0
-    path_length_m: float = 0.0
+    pause_time_s: Real = 0.0
+    path_length_m: Real = 0.0
     visited: list[Name] = []
     dropped: int = 0
     pauses_by: dict[Name, int] = {}
@@ -100,15 +87,9 @@ class Path(_Message, frozen=True):
     """The waypoints an agent follows to ``goal``, sent on every (re)plan."""
 
     robot: RobotId
-    t_s: float
+    t_s: Real
     goal: Name
-    waypoints: list[tuple[float, float]]
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        for x, y in self.waypoints:
-            if not (math.isfinite(x) and math.isfinite(y)):
-                raise ValueError("waypoint is not finite")
+    waypoints: list[tuple[Real, Real]]
 
 
 class Command(_Message, frozen=True):
@@ -116,10 +97,10 @@ class Command(_Message, frozen=True):
 
     op: Literal["pause", "resume", "toggle", "set_policy"]
     issued_by: Name
-    t_s: float
+    t_s: Real
     robot: Annotated[str, msgspec.Meta(pattern=r"^([A-Za-z][A-Za-z0-9_-]{0,31})?$")] = ""
     policy: Name = ""
-    view_t_s: float | None = None
+    view_t_s: Real | None = None
 
 
 class RightOfWay(_Message, frozen=True):
@@ -128,15 +109,15 @@ class RightOfWay(_Message, frozen=True):
     robot: RobotId
     other: RobotId
     kind: Literal["claim", "yield", "clear"]
-    remaining_m: float
-    alteration_cost_m: float
-    t_s: float
+    remaining_m: Real
+    alteration_cost_m: Real
+    t_s: Real
 
 
 class Point(_Message, frozen=True):
     id: Name
-    x_m: float
-    y_m: float
+    x_m: Real
+    y_m: Real
 
 
 class Announce(_Message, frozen=True):
@@ -153,21 +134,21 @@ class Bid(_Message, frozen=True):
     robot: RobotId
     round: int
     point: Name
-    cost_m: float
+    cost_m: Real
 
 
 class Award(_Message, frozen=True):
     round: int
     point: Name
     robot: RobotId
-    cost_m: float
+    cost_m: Real
 
 
 class Event(_Message, frozen=True):
     """Something that happened: collision, goal_reached, mission_complete, ..."""
 
     kind: Name
-    t_s: float
+    t_s: Real
     robots: list[RobotId] = []
     detail: dict[str, Any] = {}
 
@@ -176,10 +157,10 @@ class TrackerStatus(_Message, frozen=True):
     """The tracker's report for tick ``seq`` (it is in the lockstep barrier)."""
 
     seq: int
-    t_s: float
+    t_s: Real
     frames: int
     robots_seen: list[RobotId] = []
-    rms_error_m: float | None = None
+    rms_error_m: Real | None = None
     dropped: int = 0
 
 
@@ -191,7 +172,7 @@ class OperatorStatus(_Message, frozen=True):
 
     operator: Name
     seq: int
-    t_s: float
+    t_s: Real
     commands: int = 0
     dropped: int = 0
 
@@ -204,7 +185,7 @@ class RecorderStatus(_Message, frozen=True):
     than a second of the game."""
 
     seq: int
-    t_s: float
+    t_s: Real
     messages: int = 0
     dropped: int = 0
 
@@ -217,7 +198,27 @@ _encoder = msgspec.json.Encoder()
 _decoders: dict[type, msgspec.json.Decoder[Any]] = {}
 
 
+_FLOATS: dict[type, tuple[str, ...]] = {}
+
+
+def _holds_float(annotation: Any) -> bool:
+    """``float``, ``Real``, ``Real | None``: a field that can hold a non-finite float."""
+    return annotation is float or any(_holds_float(a) for a in get_args(annotation))
+
+
 def encode(message: _Message) -> bytes:
+    """JSON of ``message``; ValueError naming the field if a float of it is not finite
+    (JSON has no NaN: msgspec would send null, which every receiver then drops)."""
+    cls = type(message)
+    names = _FLOATS.get(cls)
+    if names is None:
+        names = _FLOATS[cls] = tuple(f.name for f in msgspec.structs.fields(cls)
+                                     if _holds_float(f.type))
+    for name in names:
+        value = getattr(message, name)
+        if value is not None and value - value != 0.0:  # 0.0 only for a finite float
+            raise ValueError(f"{cls.__name__} field {name!r} is {value}, expected a finite "
+                             "number")
     return _encoder.encode(message)
 
 

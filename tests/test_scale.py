@@ -32,18 +32,25 @@ def test_every_command_is_still_there_without_a_known_one():
     assert set(cli.COMMANDS) <= names and {"mine", "inspect", "echo", "demo"} <= names
 
 
-def test_non_finite_numbers_are_refused_when_built_and_when_decoded():
+def test_non_finite_numbers_are_refused_when_sent_and_when_decoded():
     with pytest.raises(ValueError, match="x_m"):
-        messages.Pose(robot="r1", seq=1, t_s=0.0, x_m=float("nan"), y_m=0.0, yaw_rad=0.0,
-                      vx_mps=0.0, vy_mps=0.0, source="sim")
+        messages.encode(messages.Pose(robot="r1", seq=1, t_s=0.0, x_m=float("nan"), y_m=0.0,
+                                      yaw_rad=0.0, vx_mps=0.0, vy_mps=0.0, source="sim"))
     with pytest.raises(ValueError, match="rms_error_m"):
-        messages.TrackerStatus(seq=1, t_s=0.0, frames=1, rms_error_m=float("inf"))
-    assert messages.TrackerStatus(seq=1, t_s=0.0, frames=1).rms_error_m is None
-    for bad in (b'{"seq": 1, "t_s": 1e999, "dt_s": 0.1, "mode": "lockstep"}',
-                b'{"seq": 1, "t_s": NaN, "dt_s": 0.1, "mode": "lockstep"}',
-                b'{"seq": 1, "t_s": -Infinity, "dt_s": 0.1, "mode": "lockstep"}'):
+        messages.encode(messages.TrackerStatus(seq=1, t_s=0.0, frames=1,
+                                               rms_error_m=float("inf")))
+    assert b'"rms_error_m":null' in messages.encode(
+        messages.TrackerStatus(seq=1, t_s=0.0, frames=1))
+    for cls, bad in (
+            (messages.Tick, b'{"seq": 1, "t_s": 1e999, "dt_s": 0.1, "mode": "lockstep"}'),
+            (messages.Tick, b'{"seq": 1, "t_s": NaN, "dt_s": 0.1, "mode": "lockstep"}'),
+            (messages.Tick, b'{"seq": 1, "t_s": -Infinity, "dt_s": 0.1, "mode": "lockstep"}'),
+            (messages.TrackerStatus, b'{"seq": 1, "t_s": 0.0, "frames": 1, "rms_error_m": 1e999}'),
+            (messages.Path, b'{"robot": "r1", "t_s": 0.0, "goal": "p", "waypoints": [[1, 1e400]]}'),
+            (messages.Announce, b'{"round": 1, "robots": [], "points": '
+                                b'[{"id": "p", "x_m": -1e999, "y_m": 0}]}')):
         with pytest.raises(messages.MessageError):
-            messages.decode(messages.Tick, bad)
+            messages.decode(cls, bad)
 
 
 def test_inbox_order_timeouts_liveliness_and_no_echo(router):
