@@ -9,8 +9,8 @@ Baselines:
 - bare: the same topology and the game's message pattern without its logic: the
   world publishes Tick k and waits for every robot's RobotState of tick k; every
   bare agent subscribes to what an agent subscribes to (``agent.bus_keys``) and
-  answers each tick with truth, pose and state, through the same ``bus.Inbox``
-  and ``bus.Publishers``. game/bare says how much of the exchange the logic leaves.
+  answers each tick with its state (which carries its pose), through the same
+  ``bus.Inbox`` and ``bus.Publishers``. game/bare says how much of the exchange the logic leaves.
 - IR-SIM (``ir-sim``, a one-process Python multi-robot simulator: differential
   drive, its RVO behaviour, no walls or planner) with as many robots, dt 0.1 s,
   top speed 0.12 m/s, headless. It is an optional bench dependency
@@ -60,11 +60,9 @@ def _bare_agent(endpoint: str, robot: str, ready, stop) -> None:
             tick = decode(Tick, item[2])
             pose = Pose(robot=robot, seq=tick.seq, t_s=tick.t_s, x_m=1.0, y_m=1.0, yaw_rad=0.0,
                         vx_mps=0.0, vy_mps=0.0, source="sim")
-            pubs.put(keys.robot(robot, "truth"), encode(pose))
-            pubs.put(keys.robot(robot, "pose"), encode(pose))
             pubs.put(keys.robot(robot, "state"), encode(RobotState(
                 robot=robot, seq=tick.seq, t_s=tick.t_s, mode="moving", paused_by="",
-                policy="none", goal="p1", remaining_m=1.0)))
+                policy="none", goal="p1", remaining_m=1.0, pose=pose)))
         token.undeclare()
 
 
@@ -93,7 +91,6 @@ def bare_ticks_per_s(n: int, ticks: int) -> float:
         with bus.open_session(bus.BusOptions(connect=(endpoint,), session=SESSION)) as session:
             inbox = bus.Inbox(session)
             inbox.subscribe(keys.robot("*", "state"))
-            inbox.subscribe(keys.robot("*", "truth"))
             pubs = bus.Publishers(session, [keys.clock])
             deadline = time.monotonic() + 60  # as the world: wait for every agent's token
             while len(bus.alive_ids(session, keys, "agent", 1.0)) < n:

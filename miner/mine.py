@@ -45,13 +45,17 @@ class Mined:
 
 
 def read_recording(path: str | Path) -> Iterator[tuple[str, Message]]:
-    """``(key, message)`` pairs of a recording (.rrd via swarm.rrd, or .jsonl)."""
+    """``(key, message)`` pairs of a recording (.rrd via swarm.rrd, or .jsonl), each
+    robot state followed by the poses it carries on their own keys
+    (:func:`swarm.messages.with_poses`)."""
+    from swarm import messages
+
     path = Path(path)
     if str(path).endswith(".jsonl"):
-        return read_jsonl(path)
+        return messages.with_poses(read_jsonl(path))
     from swarm import rrd
 
-    return iter(rrd.read_messages(path))
+    return messages.with_poses(rrd.read_messages(path))
 
 
 def read_jsonl(path: Path) -> Iterator[tuple[str, Message]]:

@@ -2,9 +2,10 @@
 
 Each tick of the world clock the agent applies the operator's commands, lets
 its collision-avoidance policy decide go or pause, turns that into a drive
-command for its next waypoint, steps its drive, and publishes truth, pose,
-path (on every replan), right-of-way messages and its state, in that order;
-the state closes its part of the lockstep barrier. Between games it takes part
+command for its next waypoint, steps its drive, and publishes
+path (on every replan), right-of-way messages and its state, in that order; the
+state carries the robot's pose (its drive's report) and closes its part of the
+lockstep barrier: one message per robot per tick. Between games it takes part
 in the auction of interest points. It steers by a pose estimate (``--pose-source``:
 the drive's own report, sim truth or a ROS 2 robot's odometry, or the tracker's
 poses) and never asks which drive it has (``--drive sim`` or ``ros2:NAMESPACE``,
@@ -183,14 +184,13 @@ class Agent:
 
     def _on_other(self, robot: str, msg: object) -> None:
         other = self.others.setdefault(robot, _Other())
-        if isinstance(msg, Pose):
-            # steering by the tracker, take the tracker's view of everyone; else each
-            # robot's own report (sim truth or odometry)
-            if msg.robot == robot and \
-                    (self.options.pose_source == "tracker") == (msg.source == "tracker"):
-                other.pose = msg
-        elif isinstance(msg, RobotState) and msg.robot == robot:
+        if isinstance(msg, RobotState) and msg.robot == robot:
             other.state = msg
+            if msg.pose is not None and self.options.pose_source != "tracker":
+                other.pose = msg.pose  # its own report (sim truth or odometry)
+        elif isinstance(msg, Pose) and msg.robot == robot and msg.source == "tracker" \
+                and self.options.pose_source == "tracker":
+            other.pose = msg  # steering by the tracker, take its view of everyone
         elif isinstance(msg, RightOfWay) and msg.robot == robot and msg.other == self.id:
             self.inbox.append(msg)
 
@@ -275,13 +275,13 @@ class Agent:
         self._publish(tick, cause)
 
     def _check_inputs(self, want: int) -> None:
-        """Lockstep: every live robot's pose of tick ``want`` came before this tick (the
-        world waited for its state, which it sent after the pose); count the ones that
-        did not, since the game then differs from the one the seed gives."""
+        """Lockstep: every live robot's state (and pose) of tick ``want`` came before this
+        tick (the world waited for it); count the ones that did not, since the game then
+        differs from the one the seed gives."""
         late = sorted(r for r, o in self.others.items()
-                      if not o.lost and (o.pose is None or o.pose.seq < want))
+                      if not o.lost and (o.state is None or o.state.seq < want))
         if late and not self.late_inputs:
-            log.warning("agent %s: no pose of tick %d from %s; this lockstep game is no "
+            log.warning("agent %s: no state of tick %d from %s; this lockstep game is no "
                         "longer exact", self.id, want, ", ".join(late))
         self.late_inputs += len(late)
 
@@ -420,17 +420,10 @@ class Agent:
 
     def _publish(self, tick: Tick, cause: str) -> None:
         here = self.drive.state()
-        if here is not None:
-            def pose(source: Any) -> Pose:
-                return Pose(robot=self.id, seq=tick.seq, t_s=tick.t_s, x_m=here.x_m,
-                            y_m=here.y_m, yaw_rad=here.yaw_rad, vx_mps=here.vx_mps,
-                            vy_mps=here.vy_mps, source=source)
-
-            if self.drive.simulated:
-                self.out.append((self.keys.robot(self.id, "truth"), pose("sim")))
-            if self.options.pose_source != "tracker":
-                self.out.append((self.keys.robot(self.id, "pose"),
-                                 pose("sim" if self.options.pose_source == "sim" else "odom")))
+        pose = None if here is None else Pose(
+            robot=self.id, seq=tick.seq, t_s=tick.t_s, x_m=here.x_m, y_m=here.y_m,
+            yaw_rad=here.yaw_rad, vx_mps=here.vx_mps, vy_mps=here.vy_mps,
+            source="sim" if self.drive.simulated else "odom")
         x, y = self.estimate.x_m, self.estimate.y_m
         wp = self.waypoints[0] if self.waypoints else (x, y)
         mode = ("paused" if self.paused else "moving") if self.goal else \
@@ -442,13 +435,14 @@ class Agent:
             pauses=self.metrics.pauses, pause_time_s=round(self.metrics.pause_time_s, 6),
             path_length_m=round(self.drive.travelled_m, 6), visited=list(self.visited),
             dropped=self.drops.total + self.drive.dropped, pauses_by=dict(self.metrics.by),
-            late_inputs=self.late_inputs)))
+            late_inputs=self.late_inputs, pose=pose,
+            tracked=self.options.pose_source == "tracker")))
 
 
 def bus_keys(keys: bus.Keys, robot: str) -> tuple[list[str], list[str]]:
     """What an agent publishes and what it subscribes to (also the bare exchange of
     bench/sim_speed.py, which has the game's message pattern without its logic)."""
-    publishes = [keys.robot(robot, topic) for topic in ("truth", "pose", "state", "path", "row")]
+    publishes = [keys.robot(robot, topic) for topic in ("state", "path", "row")]
     publishes += [keys.auction(f"bid/{robot}"), keys.event]
     subscribes = [keys.clock, keys.robot("*", "pose"), keys.robot("*", "state"),
                   keys.robot("*", "row"), keys.robot(robot, "cmd"), keys.fleet_cmd,

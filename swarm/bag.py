@@ -199,7 +199,7 @@ def export_mcap(recording: str | os.PathLike[str], out: str | os.PathLike[str]) 
         raise ValueError(f"--mcap {target}: expected a .mcap file name")
     if not target.parent.is_dir():
         raise ValueError(f"--mcap {target}: {target.parent} is not a directory")
-    items = list(rrd.read_messages(source))
+    items = list(m.with_poses(rrd.read_messages(source)))
     if not items:
         raise ValueError(f"recording {source}: no bus messages; is it a clickswarm recording?")
     partial = target.with_name(target.name + ".part")

@@ -12,7 +12,9 @@ from __future__ import annotations
 import logging
 import time
 from collections import Counter
-from typing import Annotated, Any, Literal, TypeVar, get_args
+from collections.abc import Iterable, Iterator
+from types import UnionType
+from typing import Annotated, Any, Literal, TypeVar, Union, get_args, get_origin
 
 import msgspec
 
@@ -60,7 +62,12 @@ class Pose(_Message, frozen=True):
 
 
 class RobotState(_Message, frozen=True):
-    """What an agent reports once per tick; the lockstep barrier waits for it."""
+    """What an agent reports once per tick; the lockstep barrier waits for it.
+
+    It carries the robot's ``pose`` as its drive reports it (source ``sim``: the
+    simulated truth; ``odom``: a ROS 2 base's odometry), so a robot sends one message
+    per tick, not three. Others steer by that pose, unless the robot is ``tracked``:
+    then the tracker's ``robot/<id>/pose`` is the pose to steer by (:func:`poses_of`)."""
 
     robot: RobotId
     seq: int
@@ -81,6 +88,31 @@ class RobotState(_Message, frozen=True):
     # lockstep: (tick, robot) pairs where a live robot's pose of the tick before was
     # not in when the tick came (lost on the bus): the game then is no longer exact
     late_inputs: int = 0
+    pose: Pose | None = None
+    tracked: bool = False
+
+
+def poses_of(key: str, msg: _Message) -> list[tuple[str, Pose]]:
+    """The poses ``msg`` (on ``key``, relative to the session) stands for, each on the key
+    it would have by itself: a Pose on its own key; a RobotState's pose as
+    ``robot/<id>/truth`` when it is the simulated truth and as ``robot/<id>/pose``
+    unless the robot steers by the tracker's."""
+    if isinstance(msg, Pose):
+        return [(key, msg)]
+    if not isinstance(msg, RobotState) or msg.pose is None:
+        return []
+    prefix = f"robot/{msg.robot}/"
+    return ([(prefix + "truth", msg.pose)] if msg.pose.source == "sim" else []) + \
+        ([] if msg.tracked else [(prefix + "pose", msg.pose)])
+
+
+def with_poses(items: Iterable[tuple[str, Message]]) -> Iterator[tuple[str, Message]]:
+    """``(key, message)`` pairs with each state's poses after it, on their own keys (what
+    a reader of a recording sees as ``robot/<id>/truth`` and ``robot/<id>/pose``)."""
+    for key, msg in items:
+        yield key, msg
+        if isinstance(msg, RobotState):
+            yield from poses_of(key, msg)
 
 
 class Path(_Message, frozen=True):
@@ -202,8 +234,13 @@ _FLOATS: dict[type, tuple[str, ...]] = {}
 
 
 def _holds_float(annotation: Any) -> bool:
-    """``float``, ``Real``, ``Real | None``: a field that can hold a non-finite float."""
-    return annotation is float or any(_holds_float(a) for a in get_args(annotation))
+    """``float``, ``Real``, ``Real | None``: a field that can hold a non-finite float
+    (floats nested in lists, such as waypoints, are checked by the receiver's decode)."""
+    if get_origin(annotation) is Annotated:
+        return get_args(annotation)[0] is float
+    if get_origin(annotation) in (Union, UnionType):
+        return any(_holds_float(a) for a in get_args(annotation))
+    return annotation is float
 
 
 def encode(message: _Message) -> bytes:

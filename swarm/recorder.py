@@ -343,6 +343,8 @@ class Recorder:
                 log_robot_label(rec, entity, msg.robot)
             return
         elif isinstance(msg, m.RobotState):
+            for key, pose in m.poses_of(rel, msg):  # drawn as if they came on their own keys
+                self._visual(key, pose, arrival, tick, t_s)
             mode = (msg.mode, msg.paused_by)
             if self.modes.get(msg.robot) != mode:
                 self.modes[msg.robot] = mode

@@ -43,6 +43,7 @@ from swarm.messages import (
     Tick,
     TrackerStatus,
     encode,
+    poses_of,
 )
 
 log = logging.getLogger(__name__)
@@ -147,10 +148,10 @@ class World:
                 # it answered a tick sent after it was lost: it is back, whatever the
                 # liveliness tokens said (their put and delete can cross after a cut link)
                 self._rejoin(msg.robot)
-        elif isinstance(msg, Pose) and parts[2] == self.options.referee \
-                and parts[1] == msg.robot and msg.robot in self.robots:
-            self.robots[msg.robot].judged = msg
-            self.referee_sources.add(msg.source)
+            for key, pose in poses_of(rel, msg):
+                self._judge(key, pose)
+        elif isinstance(msg, Pose) and parts[1] == msg.robot in self.robots:
+            self._judge(rel, msg)
         elif isinstance(msg, Bid) and parts[2] == msg.robot:
             self.bids[msg.robot] = msg
         elif isinstance(msg, TrackerStatus):
@@ -162,6 +163,13 @@ class World:
         elif isinstance(msg, OperatorStatus) and parts[1] == msg.operator:
             self.operators[msg.operator] = msg
             self.acks[f"operator:{msg.operator}"] = msg.seq
+
+    def _judge(self, key: str, pose: Pose) -> None:
+        """Keep the pose the referee judges: the truth, or (``--referee pose``) the pose
+        the robot steers by (the tracker's, or its own report)."""
+        if key.rsplit("/", 1)[-1] == self.options.referee:
+            self.robots[pose.robot].judged = pose
+            self.referee_sources.add(pose.source)
 
     def _on_liveliness(self, up: bool, parts: list[str]) -> None:
         if len(parts) != 3 or parts[0] != "alive":
@@ -392,8 +400,7 @@ def main(options: WorldOptions, bus_options: bus.BusOptions,
                                         keys.auction("award")])
         world = World(options, game, keys, lambda k, m: pubs.put(k, encode(m)), inbox)
         world.stop = bus.stop_on_signals(stop)
-        for key in (keys.robot("*", "state"), keys.robot("*", options.referee),
-                    keys.auction("bid/*"),
+        for key in (keys.robot("*", "state"), keys.robot("*", "pose"), keys.auction("bid/*"),
                     keys("tracker/status"), keys("recorder/status"), keys("operator/*/status")):
             inbox.subscribe(key)
         inbox.subscribe(keys("alive/**"), kind="liveliness")

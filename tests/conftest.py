@@ -215,16 +215,22 @@ def pid_alive(pid: int) -> bool:
 
 class Listener:
     """Collects the decoded messages of a session, with their arrival times, on a
-    thread of the test process; ``close()`` stops it."""
+    thread of the test process; ``close()`` stops it. A robot's truth and pose, which
+    its state carries, come as if on their own keys (``robot/*/truth``)."""
 
     def __init__(self, session, keys, suffixes: list[str]) -> None:
+        import zenoh
+
         from swarm import bus
 
         self.items: list[tuple[float, str, object]] = []
         self.lock = threading.Lock()
         self.inbox = bus.Inbox(session)
+        self.wanted = [zenoh.KeyExpr(keys(s)) for s in suffixes]
         for s in suffixes:
             self.inbox.subscribe(keys(s))
+        if any(s.endswith(("/pose", "/truth")) for s in suffixes):
+            self.inbox.subscribe(keys.robot("*", "state"))
         self.keys = keys
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self._run, daemon=True)
@@ -239,8 +245,11 @@ class Listener:
                 continue
             rel = self.keys.relative(item[1])
             msg = messages.decode(bus.message_type(rel), item[2])
+            t = time.monotonic()
             with self.lock:
-                self.items.append((time.monotonic(), rel, msg))
+                for key, m in [(rel, msg), *messages.poses_of(rel, msg)]:
+                    if any(w.intersects(self.keys(key)) for w in self.wanted):
+                        self.items.append((t, key, m))
 
     def timed(self, cls) -> list[tuple[float, object]]:
         with self.lock:

@@ -57,9 +57,10 @@ def game(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, str]:
 
 @pytest.fixture(scope="module")
 def recorded(game: tuple[Path, Path, str]) -> dict[str, list[m.Message]]:
-    """The recording's messages by key, read through swarm.rrd (not through the export)."""
+    """The recording's messages by key, read through swarm.rrd (not through the export),
+    each state's pose also on its own keys (robot/<id>/pose and /truth)."""
     by_key: dict[str, list[m.Message]] = defaultdict(list)
-    for key, msg in rrd.read_messages(game[0]):
+    for key, msg in m.with_poses(rrd.read_messages(game[0])):
         by_key[key].append(msg)
     for must in ("clock", "event", "robot/r1/pose", "robot/r1/truth", "robot/r1/path",
                  "robot/r1/state", "robot/r1/row", "robot/r2/cmd",

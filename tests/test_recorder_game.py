@@ -87,7 +87,7 @@ def test_play_streams_the_session_to_a_live_viewer(tmp_path: Path) -> None:
                 got = []
     finally:
         stop_process(viewer)
-    assert len(want) > 500
+    assert len(want) > 400
     assert got == want, f"the live viewer got {len(got)} of {len(want)} messages"
     for path in (out, live):  # the file and the viewer both get the default blueprint
         assert views(path) == sorted([("2D", "arena", "/"),

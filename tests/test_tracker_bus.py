@@ -10,7 +10,7 @@ from conftest import clickswarm, stop_process
 
 from swarm import bus, messages
 from swarm.arena import load_arena
-from swarm.messages import Event, Pose, TrackerStatus
+from swarm.messages import Event, Pose, RobotState, TrackerStatus
 from tracker.camera import load_grid
 from tracker.pipeline import Pipeline
 from tracker.render import Renderer
@@ -32,7 +32,8 @@ def wait_for(predicate, timeout: float, what: str) -> None:
 
 
 def drive_tracker(endpoint: str, session_name: str, args: list[str]):
-    """Runs the tracker node, feeds it truth for TICKS ticks; returns poses, statuses, rc."""
+    """Runs the tracker node, feeds it states (with truth) for TICKS ticks; returns poses,
+    statuses, rc."""
     options = bus.BusOptions(connect=(endpoint,), session=session_name)
     keys = bus.Keys(session_name)
     proc = clickswarm("tracker", *args, "--connect", endpoint, "--session", session_name)
@@ -58,17 +59,20 @@ def drive_tracker(endpoint: str, session_name: str, args: list[str]):
                         s = messages.decode(TrackerStatus, payload)
                         statuses[s.seq] = s
 
-            for k, (t, truth) in enumerate(steps):
-                if k == 2:  # malformed payloads on truth keys: counted, not fatal
-                    session.put(keys.robot("r1", "truth"), b"{not json")
-                    session.put(keys.robot("r2", "truth"), b'{"seq": 1}')
-                    session.put(keys.robot("r2", "truth"), messages.encode(Pose(
-                        robot="r1", seq=k, t_s=t, x_m=0, y_m=0, yaw_rad=0, vx_mps=0,
-                        vy_mps=0, source="sim")))
-                for n, x, y, yaw in truth:
-                    session.put(keys.robot(f"r{n}", "truth"), messages.encode(Pose(
-                        robot=f"r{n}", seq=k, t_s=t, x_m=x, y_m=y, yaw_rad=yaw, vx_mps=0.0,
+            def state(robot: str, k: int, t: float, x: float, y: float, yaw: float) -> bytes:
+                return messages.encode(RobotState(
+                    robot=robot, seq=k, t_s=t, mode="moving", paused_by="", policy="none",
+                    goal="p", remaining_m=1.0, pose=Pose(
+                        robot=robot, seq=k, t_s=t, x_m=x, y_m=y, yaw_rad=yaw, vx_mps=0.0,
                         vy_mps=0.0, source="sim")))
+
+            for k, (t, truth) in enumerate(steps):
+                if k == 2:  # malformed payloads on state keys: counted, not fatal
+                    session.put(keys.robot("r1", "state"), b"{not json")
+                    session.put(keys.robot("r2", "state"), b'{"seq": 1}')
+                    session.put(keys.robot("r2", "state"), state("r1", k, t, 0, 0, 0))
+                for n, x, y, yaw in truth:
+                    session.put(keys.robot(f"r{n}", "state"), state(f"r{n}", k, t, x, y, yaw))
 
                 def done(k=k) -> bool:
                     collect()

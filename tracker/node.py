@@ -1,15 +1,16 @@
 """``clickswarm tracker``: the camera-grid tracker process, and ``tracker calibrate``.
 
-Bus contract (DESIGN.md "Tracker", "Time"): the tracker follows the sim
-agents' truth poses (``robot/<id>/truth``, seq = tick k) and the liveliness of
-``alive/agent/*``. When it holds truth for tick k from every live agent, it
-takes one synchronised frame set (rendered from the truth, or grabbed from
-video files or devices), detects, fuses and filters (:mod:`tracker.pipeline`),
-then publishes ``Pose(source='tracker', seq=k)`` on ``robot/<id>/pose`` for
-each robot seen and, last, ``TrackerStatus(seq=k)`` on ``tracker/status`` (the
-lockstep barrier's signal). A robot not seen gets no pose that tick. Truth is
-used for nothing but the renderer and the running RMS error. It runs until
-SIGINT/SIGTERM, an ``Event(kind='game_end')``, or the end of its video.
+Bus contract (DESIGN.md "Tracker", "Time"): the tracker follows the sim agents'
+truth poses (the pose each ``robot/<id>/state`` carries, seq = tick k) and the
+liveliness of ``alive/agent/*``. When it holds truth for tick k from every live
+agent, it takes one synchronised frame set (rendered from the truth, or grabbed
+from video files or devices), detects, fuses and filters
+(:mod:`tracker.pipeline`), then publishes ``Pose(source='tracker', seq=k)`` on
+``robot/<id>/pose`` for each robot seen and, last, ``TrackerStatus(seq=k)`` on
+``tracker/status`` (the lockstep barrier's signal). A robot not seen gets no
+pose that tick. Truth is used for nothing but the renderer and the running RMS
+error. It runs until SIGINT/SIGTERM, an ``Event(kind='game_end')``, or the end
+of its video.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from pathlib import Path
 
 from swarm import bus, messages
 from swarm.arena import load_arena, load_game
-from swarm.messages import Event, Pose, TrackerStatus
+from swarm.messages import Event, Pose, RobotState, TrackerStatus
 from tracker.calibrate import calibrate, perturbed
 from tracker.camera import DEFAULT_GRID, Grid, grid_toml, load_grid
 from tracker.pipeline import Pipeline, robot_number
@@ -93,14 +94,14 @@ class TrackerNode:
                 log.info("game_end at t=%.2f s: stopping", event.t_s)
                 self.done = True
         else:
-            pose = self.drops.decode(Pose, key, payload)
+            state = self.drops.decode(RobotState, key, payload)
             robot = key.rsplit("/", 2)[-2]
-            if pose is None:
+            if state is None:
                 return
-            if pose.robot != robot:
-                self.drops.drop(key, f"pose of {pose.robot!r} on the key of {robot!r}")
-            elif pose.seq > self.last_seq:
-                self.pending.setdefault(pose.seq, {})[robot] = pose
+            if state.robot != robot:
+                self.drops.drop(key, f"state of {state.robot!r} on the key of {robot!r}")
+            elif state.pose is not None and state.seq > self.last_seq:
+                self.pending.setdefault(state.seq, {})[robot] = state.pose
 
     def step(self) -> None:
         """Processes every tick for which every live agent's truth is in."""
@@ -160,7 +161,7 @@ def main(options: bus.BusOptions, tracker: TrackerOptions,
             keys = bus.Keys(options.session)
             token = session.liveliness().declare_token(keys.alive("tracker", "tracker"))
             inbox = bus.Inbox(session)
-            inbox.subscribe(keys.robot("*", "truth"))
+            inbox.subscribe(keys.robot("*", "state"))
             inbox.subscribe(keys.alive("agent"), kind="liveliness")
             inbox.subscribe(keys.event)
             # declared up front: a declaration mid-game can stall the router (bus.Publishers)

@@ -18,7 +18,16 @@ import time
 from collections.abc import Sequence
 
 from swarm import bus
-from swarm.messages import DropCounter, Event, OperatorStatus, Pose, RobotState, Tick, encode
+from swarm.messages import (
+    DropCounter,
+    Event,
+    OperatorStatus,
+    Pose,
+    RobotState,
+    Tick,
+    encode,
+    poses_of,
+)
 from swarm_operator.personas import ScriptedPlayer, get_persona
 
 log = logging.getLogger(__name__)
@@ -79,6 +88,9 @@ class _Game:
             self.poses[msg.robot] = msg
         else:
             self.states[msg.robot] = msg
+            for key, pose in poses_of(f"robot/{msg.robot}/state", msg):
+                if key.endswith("/pose"):
+                    self.poses[msg.robot] = pose
             if msg.mode == "lost":
                 self.expected.discard(msg.robot)
             else:
@@ -95,7 +107,7 @@ class _Game:
         """True when every expected robot's state and pose of tick ``seq - 1`` are in.
 
         A robot that is done is not waited for (its pose no longer changes); the
-        agent publishes its pose before its state, so the pose is in with the state."""
+        state carries the robot's pose (or, tracked, the tracker's came before it)."""
         want = tick.seq - 1
         if want < 0:
             return True
