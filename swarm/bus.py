@@ -31,6 +31,9 @@ log = logging.getLogger(__name__)
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 LEASE_MS = 1000
 ROUTER_BLOCK_CLOSE_US = 250_000
+# a lost connection (a host router's to the main one, a client's to its router) is
+# tried again at least this often, so a host whose cable returns rejoins within ~1 s
+RECONNECT_MS = 1000
 # every clickswarm message goes at this one zenoh priority: one priority keeps the
 # order of the lockstep exchange (zenoh orders per priority), and a priority above
 # zenoh's default (DATA) gives the game its own queue on every link, so bulk or
@@ -87,6 +90,9 @@ def make_config(options: BusOptions, mode: str = "client") -> zenoh.Config:
     conf.insert_json5("transport/link/tx/lease", str(LEASE_MS))
     conf.insert_json5("transport/link/tx/keep_alive", "4")
     conf.insert_json5("transport/link/tx/queue/size/interactive_high", str(GAME_QUEUE_BATCHES))
+    conf.insert_json5("connect/retry", json.dumps(
+        {"period_init_ms": RECONNECT_MS // 4, "period_max_ms": RECONNECT_MS,
+         "period_increase_factor": 2}))
     connect = list(options.connect)
     if not connect and mode == "client" and not options.zenoh_config:
         connect = [DEFAULT_ENDPOINT]

@@ -1,0 +1,129 @@
+"""Hosts made of network namespaces, for the multi-host test and benches.
+
+Namespace ``r`` holds the team's main router (and the world); every other host
+(``a``, ``b``, ...) is its own namespace joined to ``r`` by a veth pair, and the
+calling process reaches ``r`` through one more veth (``t``). Each link is its own
+/24 inside 10.<n>.0.0/16; nothing leaves the namespaces made here, which
+``destroy()`` deletes.
+
+Two router layouts (``per_host``):
+- one router: every process connects to the router on ``r`` across its link;
+- a router per host (what the README's multi-host section recommends): each
+  host's processes connect to a router on that host's own loopback, and that
+  router connects to the one on ``r``. A cut host is then ONE dead link for the
+  main router, whatever the number of processes behind it (a router forwarding
+  a dead process's undeclarations to other dead links of the same cut stalled
+  for seconds: eclipse-zenoh/zenoh#1876).
+
+Needs root and iproute2 (``ip netns``).
+"""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+PORT = 17447
+
+
+def ip(*args: str) -> None:
+    subprocess.run(["ip", *args], check=True, capture_output=True, timeout=10)
+
+
+def netns_available() -> str | None:
+    """Why network namespaces cannot be made here, or None when they can."""
+    if os.geteuid() != 0:
+        return "needs root to create network namespaces"
+    if shutil.which("ip") is None:
+        return "needs iproute2 (apt-get install iproute2)"
+    probe = f"csprobe{os.getpid() % 100000}"
+    try:
+        ip("netns", "add", probe)
+        ip("netns", "del", probe)
+    except (subprocess.CalledProcessError, OSError) as exc:
+        return f"ip netns does not work here: {exc}"
+    return None
+
+
+class Hosts:
+    """Namespace ``r`` plus one namespace per name of ``far`` (each a veth to ``r``),
+    plus a veth from the caller's own namespace to ``r`` (link ``t``)."""
+
+    def __init__(self, far: tuple[str, ...] = ("a", "b"), per_host: bool = False) -> None:
+        if "r" in far or "t" in far:
+            raise ValueError(f"host names {far}: 'r' and 't' are taken")
+        tag = os.getpid() % 100000
+        self.net = 64 + os.getpid() % 128
+        self.far = far
+        self.per_host = per_host
+        self.links = (*far, "t")
+        self.ns = {h: f"cs{tag}{h}" for h in ("r", *far)}
+        self.cable = {h: (f"cs{tag}r{h}", f"cs{tag}{h}r") for h in self.links}
+        self.created: list[str] = []
+        self.procs: list[subprocess.Popen] = []
+
+    def addr(self, link: str, side: int) -> str:
+        """Side 1 (on ``r``) or 2 (the far end) of ``link``."""
+        return f"10.{self.net}.{self.links.index(link) + 1}.{side}"
+
+    def endpoint(self, host: str) -> str:
+        """Where the processes of ``host`` connect: its own router, or the main one."""
+        if host == "r" or self.per_host:
+            return f"tcp/127.0.0.1:{PORT}"
+        return f"tcp/{self.addr(host, 1)}:{PORT}"
+
+    def build(self) -> None:
+        for ns in self.ns.values():
+            ip("netns", "add", ns)
+            self.created.append(ns)
+            ip("-n", ns, "link", "set", "lo", "up")
+        for link, (r_end, far_end) in self.cable.items():
+            ip("link", "add", r_end, "type", "veth", "peer", "name", far_end)
+            ip("link", "set", r_end, "netns", self.ns["r"])
+            ip("-n", self.ns["r"], "addr", "add", f"{self.addr(link, 1)}/24", "dev", r_end)
+            ip("-n", self.ns["r"], "link", "set", r_end, "up")
+            where = ["-n", self.ns[link]] if link != "t" else []
+            if link != "t":
+                ip("link", "set", far_end, "netns", self.ns[link])
+            ip(*where, "addr", "add", f"{self.addr(link, 2)}/24", "dev", far_end)
+            ip(*where, "link", "set", far_end, "up")
+
+    def set_link(self, link: str, up: bool) -> None:
+        ip("-n", self.ns["r"], "link", "set", self.cable[link][0], "up" if up else "down")
+
+    def run(self, host: str, *argv: str, log: Path) -> subprocess.Popen:
+        """Start ``clickswarm -v ARGV`` on ``host`` (stderr to ``log``); ``stop()`` ends it.
+        ``ip netns exec`` execs the command, so the pid is the clickswarm process's."""
+        with open(log, "w") as err:
+            proc = subprocess.Popen(["ip", "netns", "exec", self.ns[host], sys.executable,
+                                     "-m", "swarm.cli", "-v", *argv], cwd=REPO,
+                                    stdout=subprocess.DEVNULL, stderr=err, text=True)
+        self.procs.append(proc)
+        return proc
+
+    def start_routers(self, logs: Path) -> None:
+        """The main router on ``r`` (listening on every link), and with ``per_host`` one
+        router on each far host, on its loopback, connected to the main one."""
+        self.run("r", "router", "--listen", f"tcp/0.0.0.0:{PORT}", log=logs / "router.log")
+        if self.per_host:
+            for h in self.far:
+                self.run(h, "router", "--listen", f"tcp/127.0.0.1:{PORT}", "--connect",
+                         f"tcp/{self.addr(h, 1)}:{PORT}", log=logs / f"router-{h}.log")
+
+    def stop(self) -> None:
+        """Stop every process started here, the last started first, each by its pid."""
+        from conftest import stop_process
+
+        for proc in reversed(self.procs):
+            stop_process(proc)
+
+    def destroy(self) -> None:
+        self.stop()
+        for ns in self.created:
+            subprocess.run(["ip", "netns", "del", ns], capture_output=True, timeout=10)
+        subprocess.run(["ip", "link", "del", self.cable["t"][1]], capture_output=True,
+                       timeout=10)
