@@ -115,9 +115,13 @@ class Hosts:
                          f"tcp/{self.addr(h, 1)}:{PORT}", log=logs / f"router-{h}.log")
 
     def stop(self) -> None:
-        """Stop every process started here, the last started first, each by its pid."""
+        """Stop every process started here, each by its pid: all are told (SIGTERM) at
+        once, the last started first, then each is waited for (killed after 5 s)."""
         from conftest import stop_process
 
+        for proc in reversed(self.procs):
+            if proc.poll() is None:
+                proc.terminate()
         for proc in reversed(self.procs):
             stop_process(proc)
 
