@@ -63,6 +63,46 @@ def test_session_without_credentials_cannot_command_a_robot(tmp_path):
     assert got == [legit], "only the authenticated session's command arrives"
 
 
+def test_host_router_joins_the_main_one_only_with_the_team_credentials(tmp_path):
+    """The README's router per host: one router.json5 (the team's user, the dictionary)
+    for every router; a host router with a wrong password carries nothing across."""
+    users = tmp_path / "users.txt"
+    users.write_text("robot:team-secret\noperator:op-secret\n")
+    router_conf = _config(tmp_path / "router.json5", user="robot", password="team-secret",
+                          dictionary_file=str(users))
+    wrong_conf = _config(tmp_path / "wrong.json5", user="robot", password="guess",
+                         dictionary_file=str(users))
+    team_conf = _config(tmp_path / "team.json5", user="robot", password="team-secret")
+    main, good, bad = (free_port() for _ in range(3))
+    procs = [clickswarm("router", "--listen", f"tcp/127.0.0.1:{main}", "--zenoh-config",
+                        router_conf)]
+    got: list[str] = []
+    try:
+        wait_port(main)
+        for port, conf in ((good, router_conf), (bad, wrong_conf)):
+            procs.append(clickswarm("router", "--listen", f"tcp/127.0.0.1:{port}", "--connect",
+                                    f"tcp/127.0.0.1:{main}", "--zenoh-config", conf))
+            wait_port(port)
+        far = bus.BusOptions(connect=(f"tcp/127.0.0.1:{main}",), zenoh_config=team_conf)
+        with bus.open_session(far) as s:
+            sub = s.declare_subscriber("clickswarm/**",
+                                       lambda sample: got.append(str(sample.key_expr)))
+            time.sleep(1.0)
+            for port in (good, bad):
+                with bus.open_session(bus.BusOptions(connect=(f"tcp/127.0.0.1:{port}",),
+                                                     zenoh_config=team_conf)) as local:
+                    time.sleep(0.5)
+                    for _ in range(5):
+                        local.put(f"clickswarm/default/from/{port}", b"{}")
+                        time.sleep(0.05)
+            time.sleep(0.5)
+            del sub
+    finally:
+        for proc in reversed(procs):
+            stop_process(proc)
+    assert set(got) == {f"clickswarm/default/from/{good}"}, got
+
+
 def _openssl(*args: str, cwd) -> None:
     subprocess.run(["openssl", *args], cwd=cwd, check=True, capture_output=True, timeout=60)
 
