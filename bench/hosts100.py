@@ -37,6 +37,7 @@ sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
 from netns import PORT, Hosts, netns_available  # noqa: E402
 
 from swarm import bus  # noqa: E402
+from swarm.arena import load_game  # noqa: E402
 
 HOST_NAMES = "abcdefgh"
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
@@ -108,6 +109,7 @@ def _wait_agents(session, keys: bus.Keys, robots: int, timeout: float) -> float:
 
 def run(args: argparse.Namespace, tmp: Path) -> dict:
     where = placement(args.robots, args.hosts)
+    points = len(load_game(args.config, args.robots).points)
     hosts = Hosts(tuple(HOST_NAMES[:args.hosts]), per_host=True)
     try:
         hosts.build()
@@ -146,11 +148,11 @@ def run(args: argparse.Namespace, tmp: Path) -> dict:
         summary = json.loads(summary_file.read_text())
     finally:
         hosts.destroy()
-    return report(args, summary, usage, startup_s, game_wall_s, where)
+    return report(args, summary, usage, startup_s, game_wall_s, where, points)
 
 
 def report(args, summary: dict, usage: dict[str, Usage], startup_s: float, wall_s: float,
-           where: dict[str, str]) -> dict:
+           where: dict[str, str], points: int) -> dict:
     def figures(u: Usage) -> dict:
         return {"cpu_s": round(u.cpu_s(), 2), "cpu_share": round(u.cpu_s() / wall_s, 3),
                 "rss_mb": round(u.rss_b / MB, 1), "pss_mb": round(u.pss_b / MB, 1),
@@ -170,6 +172,10 @@ def report(args, summary: dict, usage: dict[str, Usage], startup_s: float, wall_
             "wall_time_s", "realtime_factor", "min_pair_distance_m")},
         "ticks": round(summary["sim_time_s"] / 0.1) + 1,
         "lost": sorted(r for r, s in summary["robots"].items() if s["lost"]),
+        "visited": sorted({p for s in summary["robots"].values() for p in s["visited"]}),
+        "points": points,
+        "pause_s": round(sum(s["pause_time_s"] for s in summary["robots"].values()), 1),
+        "moved": sum(s["path_length_m"] > 0 for s in summary["robots"].values()),
         "agents": spread, "processes": procs}
 
 
@@ -183,6 +189,8 @@ def show(r: dict) -> str:
         f"{g['max_tick_lateness_s']} s; {g['sim_time_s']} sim s in {g['wall_time_s']} wall s "
         f"(x{g['realtime_factor']}); closest pair {g['min_pair_distance_m']} m; "
         f"robots lost {len(r['lost'])}",
+        f"points visited {len(r['visited'])} of {r['points']}; {r['moved']} robots moved; "
+        f"{r['pause_s']} robot-seconds paused",
         "per agent          min   median      max"]
     for key, label in (("cpu_share", "CPU (cores)"), ("rss_mb", "RSS MB"),
                        ("pss_mb", "PSS MB"), ("anon_mb", "anon MB")):
