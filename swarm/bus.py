@@ -9,6 +9,7 @@ is short (1 s) so a hung process is seen lost quickly.
 from __future__ import annotations
 
 import argparse
+import functools
 import ipaddress
 import json
 import logging
@@ -212,6 +213,7 @@ class Keys:
         return key[len(self.prefix) + 1:] if key.startswith(self.prefix + "/") else key
 
 
+@functools.lru_cache(maxsize=4096)  # asked once per message received: keys repeat
 def message_type(relative_key: str) -> type[Message] | None:
     """The message class carried on a key (relative to the session prefix)."""
     from swarm import messages as m
