@@ -5,16 +5,14 @@ prunes it bottom up: a subtree becomes a leaf when the leaf's estimated error
 is no worse than the subtree's. The estimate is pessimistic: for a node that
 holds N training rows, E of them misclassified, it is the upper limit of the
 binomial confidence interval at confidence CF (J48's ``-C``, default 0.25),
-times N. This module applies, to the arrays of a fitted ``DecisionTreeClassifier``, what
-J48 does beyond an information-gain tree: at growth, a numeric split must gain
-more than log2(split points tried) / N (C4.5 release 8's MDL correction), else
-the node stays a leaf; then the "collapse" pass (a subtree that makes no fewer
-training errors than a leaf goes), pessimistic-error pruning with subtree
-raising (a node may be replaced by its largest branch, the node's rows then
-all sent down that branch), and split thresholds at a training value (the
-largest on the left, as C4.5 prints them) instead of sklearn's midpoints. It
-returns a new classifier with the pruned tree. Not reproduced: J48 chooses
-among splits by gain ratio, sklearn by gain.
+times N. This module applies J48's pruning to the arrays of a fitted
+``DecisionTreeClassifier`` (grown as C4.5 grows it by :mod:`miner.c45`): the
+"collapse" pass (a subtree that makes no fewer training errors than a leaf
+goes), then pessimistic-error pruning with subtree raising (a node may be
+replaced by its largest branch, the node's rows then all sent down that
+branch), split thresholds at a training value (the largest of all training
+rows not above the split point, as J48 sets them). It returns a new classifier
+with the pruned tree.
 
 The estimate follows WEKA's ``weka.classifiers.trees.j48.Stats.addErrs``
 (Quinlan's C4.5 source, ``stats.c``).
@@ -54,11 +52,6 @@ def added_errors(n: float, e: float, cf: float = CONFIDENCE) -> float:
     return r * n - e
 
 
-def _entropy(counts: np.ndarray) -> float:
-    q = counts[counts > 0] / counts.sum()
-    return float(-(q * np.log2(q)).sum())
-
-
 def leaf_estimate(counts: np.ndarray, cf: float) -> float:
     n = float(counts.sum())
     e = n - float(counts.max()) if n else 0.0
@@ -66,21 +59,27 @@ def leaf_estimate(counts: np.ndarray, cf: float) -> float:
 
 
 @dataclass
-class _Tree:
+class Arrays:
+    """A binary tree as scikit-learn stores it: node i tests ``x[feature[i]] <= threshold[i]``."""
+
     left: list[int]
     right: list[int]
     feature: list[int]
     threshold: list[float]
 
+    @classmethod
+    def of(cls, clf: DecisionTreeClassifier) -> Arrays:
+        t = clf.tree_
+        return cls(t.children_left.tolist(), t.children_right.tolist(), t.feature.tolist(),
+                   t.threshold.tolist())
+
 
 class _Pruner:
-    def __init__(self, clf: DecisionTreeClassifier, X: np.ndarray, y: np.ndarray,
-                 cf: float, raising: bool) -> None:
-        t = clf.tree_
-        self.t = _Tree(t.children_left.tolist(), t.children_right.tolist(),
-                       t.feature.tolist(), t.threshold.tolist())
+    def __init__(self, tree: Arrays, X: np.ndarray, y: np.ndarray, cf: float,
+                 raising: bool) -> None:
+        self.t = tree
         self.X, self.y, self.cf, self.raising = X, y, cf, raising
-        self.k = int(clf.n_classes_)
+        self.k = max(int(y.max()) + 1, 2)
 
     def is_leaf(self, node: int) -> bool:
         return self.t.left[node] == LEAF
@@ -113,36 +112,6 @@ class _Pruner:
         a, b = self.split(node, rows)
         self.collapse(self.t.left[node], a)
         self.collapse(self.t.right[node], b)
-
-    def min_split(self, n: int) -> float:
-        """C4.5's least rows on each side of a numeric split at a node of ``n`` rows."""
-        return min(max(0.1 * n / self.k, MIN_LEAF), 25.0)
-
-    def worth_splitting(self, node: int, rows: np.ndarray) -> bool:
-        """C4.5's test at growth: the split's information gain, less log2(split points
-        tried) / N (release 8's MDL correction for a numeric attribute), must be positive;
-        C4.5 tries the points with at least ``min_split`` rows on each side."""
-        n = len(rows)
-        a, b = self.split(node, rows)
-        low = self.min_split(n)
-        values = np.sort(self.X[rows, self.t.feature[node]])
-        ends = np.flatnonzero(values[1:] > values[:-1]) + 1   # rows left of each boundary
-        tried = int(((ends >= low) & (n - ends >= low)).sum())
-        if tried < 1:
-            return False
-        gain = _entropy(self.counts(rows)) - (len(a) * _entropy(self.counts(a)) +
-                                              len(b) * _entropy(self.counts(b))) / n
-        return gain - math.log2(tried) / n > 0
-
-    def grow_check(self, node: int, rows: np.ndarray) -> None:
-        if self.is_leaf(node):
-            return
-        if not self.worth_splitting(node, rows):
-            self.make_leaf(node)
-            return
-        a, b = self.split(node, rows)
-        self.grow_check(self.t.left[node], a)
-        self.grow_check(self.t.right[node], b)
 
     def estimate(self, node: int, rows: np.ndarray) -> float:
         """Estimated errors of the subtree at ``node`` on ``rows`` (sum over its leaves)."""
@@ -182,8 +151,10 @@ def _compact(clf: DecisionTreeClassifier, p: _Pruner, root: int) -> DecisionTree
             order.append((node, c, len(rows), depth, -2.0))
         else:
             a, b = p.split(node, rows)
-            # C4.5 splits at a value seen in training: the largest on the left
-            thr = float(p.X[a, p.t.feature[node]].max()) if len(a) else p.t.threshold[node]
+            # C4.5 splits at a value seen in training: the largest of all rows not above
+            column = p.X[:, p.t.feature[node]]
+            seen = column[column <= p.t.threshold[node]]
+            thr = float(seen.max()) if len(seen) else p.t.threshold[node]
             order.append((node, c, len(rows), depth, thr))
             walk(p.t.left[node], a, depth + 1, c)
             walk(p.t.right[node], b, depth + 1, c)
@@ -204,22 +175,36 @@ def _compact(clf: DecisionTreeClassifier, p: _Pruner, root: int) -> DecisionTree
         nodes[i]["right_child"] = LEAF if leaf else new_id[p.t.right[old]]
         nodes[i]["feature"] = -2 if leaf else p.t.feature[old]
         nodes[i]["threshold"] = -2.0 if leaf else thr
-    pruned = copy.deepcopy(clf)
-    pruned.tree_.__setstate__({"max_depth": max(d for _, _, _, d, _ in order),
-                               "node_count": len(order), "nodes": nodes, "values": values})
+    # a new Tree as unpickling makes one: __setstate__ on a Tree that holds nodes already
+    # does not grow its buffers (scikit-learn 1.9), so a larger tree would overrun them
+    make, args = clf.tree_.__reduce__()[:2]
+    tree = make(*args)
+    tree.__setstate__({"max_depth": max(d for _, _, _, d, _ in order),
+                       "node_count": len(order), "nodes": nodes, "values": values})
+    pruned = copy.copy(clf)
+    pruned.tree_ = tree
     return pruned
+
+
+def _float32(X: np.ndarray) -> np.ndarray:
+    """X as scikit-learn compares it: rounded to float32, against a float64 threshold."""
+    return np.asarray(X, dtype=np.float32).astype(np.float64)
+
+
+def assemble(tree: Arrays, X: np.ndarray, y: np.ndarray) -> DecisionTreeClassifier:
+    """A fitted ``DecisionTreeClassifier`` holding ``tree``, its class distributions those
+    of the training rows ``X``, ``y``."""
+    template = DecisionTreeClassifier(max_depth=1).fit(X, y)    # its shapes; tree replaced
+    p = _Pruner(tree, _float32(X), np.asarray(y, dtype=np.int64), CONFIDENCE, False)
+    return _compact(template, p, 0)
 
 
 def c45_prune(clf: DecisionTreeClassifier, X: np.ndarray, y: np.ndarray,
               cf: float = CONFIDENCE, raising: bool = True) -> DecisionTreeClassifier:
-    """``clf`` (fitted on X, y) cut back as J48 would have grown and pruned it: splits
-    that fail the MDL-corrected gain go, then collapse, then pessimistic-error pruning
-    at confidence ``cf`` with subtree raising; thresholds moved to training values."""
-    # as sklearn compares: the input rounded to float32, against a float64 threshold
-    x = np.asarray(X, dtype=np.float32).astype(np.float64)
-    p = _Pruner(clf, x, np.asarray(y, dtype=np.int64), cf, raising)
+    """``clf`` (fitted on X, y) pruned as J48 prunes: collapse, then pessimistic-error
+    pruning at confidence ``cf`` with subtree raising; thresholds at training values."""
+    p = _Pruner(Arrays.of(clf), _float32(X), np.asarray(y, dtype=np.int64), cf, raising)
     rows = np.arange(len(p.y))
-    p.grow_check(0, rows)
     p.collapse(0, rows)
     root = p.prune(0, rows)
     return _compact(clf, p, root)

@@ -1,14 +1,15 @@
 """Train the pruned entropy decision tree and evaluate it as WEKA does (paper, Table 1).
 
-The paper used WEKA's J48 (Quinlan's C4.5) with its defaults: information-gain
-splits, at least 2 rows per leaf (``-M 2``) and pessimistic-error pruning at
-confidence 0.25 (``-C 0.25``). Here the tree is grown by scikit-learn
-(``criterion='entropy'``, ``min_samples_leaf=2``) and then cut back as C4.5
-does (:mod:`miner.prune`): splits whose gain does not pay for their MDL
-correction go, then pessimistic-error pruning with subtree raising, thresholds
-at training values. The parameters are J48's fixed defaults, not chosen from
-the data, so the stratified 10-fold cross-validation is J48's protocol: a tree
-fitted on nine folds, tested on the tenth.
+The paper used WEKA's J48 (Quinlan's C4.5) with its defaults: binary tests
+on numeric attributes chosen by gain ratio among those of at least average
+MDL-corrected information gain, at least 2 rows per leaf (``-M 2``) and
+pessimistic-error pruning with subtree raising at confidence 0.25 (``-C
+0.25``). The tree is grown by :mod:`miner.c45` (scikit-learn finds each
+attribute's best threshold, C4.5's rule picks the attribute) and pruned by
+:mod:`miner.prune`, so on the same rows it is J48's tree. The parameters are
+J48's fixed defaults, not chosen from the data, so the stratified 10-fold
+cross-validation is J48's protocol: a tree fitted on nine folds, tested on the
+tenth.
 
 Metrics follow WEKA's ``Evaluation``: percent correct, Cohen's kappa, root
 mean squared error from the class probabilities (sum over classes of the
@@ -25,15 +26,17 @@ import numpy as np
 from sklearn.model_selection import StratifiedKFold
 from sklearn.tree import DecisionTreeClassifier
 
+from miner import c45
 from miner.prune import CONFIDENCE, MIN_LEAF, c45_prune
 
 log = logging.getLogger(__name__)
 
 SEED = 0
 FOLDS = 10
-ALGORITHM = ("sklearn DecisionTreeClassifier(criterion='entropy', min_samples_leaf=2), "
-             "pruned as C4.5/J48 (MDL-corrected gain, pessimistic error at confidence 0.25, "
-             "subtree raising)")
+ALGORITHM = ("C4.5/J48 in a sklearn DecisionTreeClassifier: splits by gain ratio among "
+             "attributes of at least average MDL-corrected gain (sklearn entropy stumps find "
+             "each attribute's threshold), -M 2, pessimistic-error pruning at confidence 0.25 "
+             "with subtree raising")
 
 
 @dataclass(frozen=True)
@@ -74,12 +77,9 @@ def scores(y: np.ndarray, proba: np.ndarray) -> Scores:
                   confusion=cm.tolist())
 
 
-def grow(X: np.ndarray, y: np.ndarray, seed: int = SEED,
-         confidence: float = CONFIDENCE) -> DecisionTreeClassifier:
-    """The tree of X (float32), y: grown by sklearn, pruned as C4.5."""
-    full = DecisionTreeClassifier(criterion="entropy", min_samples_leaf=MIN_LEAF,
-                                  random_state=seed).fit(X, y)
-    return c45_prune(full, X, y, confidence)
+def grow(X: np.ndarray, y: np.ndarray, confidence: float = CONFIDENCE) -> DecisionTreeClassifier:
+    """The tree of X (float32), y: grown and pruned as C4.5."""
+    return c45_prune(c45.grow(X, y), X, y, confidence)
 
 
 def fit(X: np.ndarray, y: np.ndarray, folds: int = FOLDS, seed: int = SEED) -> Result:
@@ -90,11 +90,11 @@ def fit(X: np.ndarray, y: np.ndarray, folds: int = FOLDS, seed: int = SEED) -> R
                          "need at least 2 of each")
     folds = int(min(folds, counts.min()))
     X = np.ascontiguousarray(X, dtype=np.float32)     # what the tree compares anyway
-    tree = grow(X, y, seed)
+    tree = grow(X, y)
     training = scores(y, tree.predict_proba(X))
     proba = np.zeros((len(y), 2))
     for tr, te in StratifiedKFold(folds, shuffle=True, random_state=seed + 1).split(X, y):
-        proba[te] = grow(X[tr], y[tr], seed).predict_proba(X[te])
+        proba[te] = grow(X[tr], y[tr]).predict_proba(X[te])
     params = {"confidence": CONFIDENCE, "min_samples_leaf": MIN_LEAF}
     log.info("tree: %d nodes; training %.2f %%", tree.tree_.node_count, training.correct_pct)
     return Result(tree=tree, params=params, training=training,
