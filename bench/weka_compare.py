@@ -3,10 +3,12 @@
 For each ARFF file: ``java -cp weka.jar weka.classifiers.trees.J48 -t train.arff -x 10``
 (WEKA's stratified 10-fold cross-validation, J48's defaults: confidence 0.25,
 2 instances per leaf) against our miner.train.fit on the very rows of the file
-(our stratified 10-fold CV); then, as the fold split alone moves a figure on a
-hundred rows by a point or more, J48 again on OUR ten folds (``-t`` fold
-train, ``-T`` fold test), so both learners see identical splits. One line per
-file with the differences. Without java or weka.jar it says so and exits 0.
+(its 10-fold CV on the folds WEKA draws, miner.folds); then J48 again on OUR
+ten folds (``-t`` fold train, ``-T`` fold test), which checks that the folds
+are WEKA's (then it equals J48's own CV), and whether our tree is J48's tree
+on the whole file (the trees as WEKA prints them, thresholds to 4 digits).
+One line per file with the differences. Without java or weka.jar it says so
+and exits 0.
 Usage: ``python bench/weka_compare.py [train.arff ...]`` (default: a training
 set mined from synthetic games).
 """
@@ -14,6 +16,7 @@ set mined from synthetic games).
 from __future__ import annotations
 
 import argparse
+import difflib
 import glob
 import logging
 import re
@@ -22,6 +25,7 @@ import subprocess
 import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -45,8 +49,29 @@ def read_arff(path: Path) -> tuple[np.ndarray, np.ndarray]:
     return X, y
 
 
-def run_j48(arff: Path, folds: int = 10) -> tuple[float, float]:
-    """J48's stratified CV accuracy (%) and wall time (s)."""
+@dataclass(frozen=True)
+class Run:
+    """One learner's figures on one file: 10-fold CV as in Table 1, the whole-file tree."""
+
+    correct_pct: float
+    kappa: float
+    rmse: float
+    tree: str       # as WEKA prints a J48 tree, thresholds to 4 significant digits
+    seconds: float
+
+
+def _weka_tree(out: str) -> str:
+    """The pruned tree of J48's output in miner.report.tree_rules' form."""
+    body = out.split("J48 pruned tree\n------------------\n", 1)[1]
+    body = body.split("\n\nNumber of Leaves", 1)[0].strip("\n")
+    body = re.sub(r"(<=|>) ([^\s:]+)", lambda m: f"{m.group(1)} {float(m.group(2)):.4g}", body)
+    return re.sub(r"\((\d+)\.0(?:/(\d+)\.0)?\)",
+                  lambda m: f"({m.group(1)}/{m.group(2)})" if m.group(2) else f"({m.group(1)})",
+                  body)
+
+
+def run_j48(arff: Path, folds: int = 10) -> Run:
+    """J48 on ``arff``: its stratified CV figures, its tree and its wall time."""
     found = find_weka()
     if found is None:
         raise RuntimeError("java or weka.jar not found")
@@ -57,17 +82,18 @@ def run_j48(arff: Path, folds: int = 10) -> tuple[float, float]:
                          check=True, timeout=300).stdout
     took = time.perf_counter() - start
     cv = out.split("=== Stratified cross-validation ===", 1)[1]
-    match = re.search(r"Correctly Classified Instances\s+\d+\s+([\d.]+)\s*%", cv)
-    if match is None:
-        raise RuntimeError(f"no CV accuracy in J48 output:\n{out}")
-    return float(match.group(1)), took
+    figures = [re.search(pattern, cv) for pattern in (
+        r"Correctly Classified Instances\s+\d+\s+([\d.]+)\s*%",
+        r"Kappa statistic\s+(-?[\d.]+)", r"Root mean squared error\s+([\d.]+)")]
+    if None in figures:
+        raise RuntimeError(f"no CV figures in J48 output:\n{out}")
+    correct, kappa, rmse = (float(m.group(1)) for m in figures if m is not None)
+    return Run(correct, kappa, rmse, _weka_tree(out), took)
 
 
 def j48_on_our_folds(arff: Path, folds: int = 10) -> float:
     """J48's accuracy (%) on the stratified folds miner.train.fit uses."""
-    from sklearn.model_selection import StratifiedKFold
-
-    from miner.train import SEED
+    from miner.folds import weka_folds
 
     java, jar = find_weka() or ("", "")
     head, data = arff.read_text().split("@data", 1)
@@ -76,8 +102,7 @@ def j48_on_our_folds(arff: Path, folds: int = 10) -> float:
     correct = 0
     with tempfile.TemporaryDirectory() as tmp:
         train, test = Path(tmp) / "train.arff", Path(tmp) / "test.arff"
-        split = StratifiedKFold(folds, shuffle=True, random_state=SEED + 1)
-        for tr, te in split.split(np.zeros(len(y)), y):
+        for tr, te in weka_folds(y, folds):
             for path, idx in ((train, tr), (test, te)):
                 path.write_text(head + "@data\n" + "\n".join(rows[i] for i in idx) + "\n")
             out = subprocess.run([java, "-Xmx512m", "-cp", jar, "weka.classifiers.trees.J48",
@@ -88,13 +113,20 @@ def j48_on_our_folds(arff: Path, folds: int = 10) -> float:
     return 100.0 * correct / len(y)
 
 
-def ours(arff: Path, folds: int = 10) -> tuple[float, float]:
+def ours(arff: Path, folds: int = 10) -> Run:
+    from miner.report import tree_arrays, tree_rules
     from miner.train import fit
+    from swarm.tree import CLASSES
 
     X, y = read_arff(arff)
     start = time.perf_counter()
     result = fit(X, y, folds=folds)
-    return result.cross_validation.correct_pct, time.perf_counter() - start
+    took = time.perf_counter() - start
+    names = re.findall(r"^@attribute (\S+) numeric", arff.read_text(), flags=re.M)
+    doc = {"tree": tree_arrays(result), "features": [{"name": n} for n in names],
+           "classes": list(CLASSES)}
+    cv = result.cross_validation
+    return Run(cv.correct_pct, cv.kappa, cv.rmse, tree_rules(doc), took)
 
 
 def synthetic_arff(directory: Path) -> Path:
@@ -111,18 +143,25 @@ def synthetic_arff(directory: Path) -> Path:
 
 def compare(path: Path, label: str) -> float:
     """Print one file's figures; returns ours minus J48 (J48's own CV)."""
-    w_acc, w_t = run_j48(path)
-    o_acc, o_t = ours(path)
+    weka, mine = run_j48(path), ours(path)
     same = j48_on_our_folds(path)
     n = len(read_arff(path)[1])
-    print(f"{label}: {n} instances")
-    print(f"  WEKA J48 (-C 0.25 -M 2), its 10-fold CV: {w_acc:6.2f} %  in {w_t:5.2f} s "
-          "(incl. JVM start)")
-    print(f"  ours (entropy, pruned as C4.5), 10-fold: {o_acc:6.2f} %  in {o_t:5.2f} s")
-    print(f"  WEKA J48 on our 10 folds:                {same:6.2f} %")
-    print(f"  difference: {o_acc - w_acc:+.2f} points against J48's CV, "
-          f"{o_acc - same:+.2f} on the same folds")
-    return o_acc - w_acc
+    print(f"{label}: {n} instances; 10-fold CV: correct, kappa, RMSE")
+    print(f"  WEKA J48 (-C 0.25 -M 2), its CV:  {weka.correct_pct:6.2f} %  {weka.kappa:6.4f}  "
+          f"{weka.rmse:6.4f}  in {weka.seconds:5.2f} s (incl. JVM start)")
+    print(f"  ours (C4.5 in sklearn):           {mine.correct_pct:6.2f} %  {mine.kappa:6.4f}  "
+          f"{mine.rmse:6.4f}  in {mine.seconds:5.2f} s")
+    print(f"  WEKA J48 on our 10 folds:         {same:6.2f} %")
+    leaves = weka.tree.count(": ") or 1
+    print(f"  tree on the whole file: {'the same as' if mine.tree == weka.tree else 'NOT'} "
+          f"J48's ({leaves} leaves)")
+    if mine.tree != weka.tree:
+        print("\n".join(difflib.unified_diff(weka.tree.splitlines(), mine.tree.splitlines(),
+                                             "J48", "ours", lineterm="")))
+    diff = round(mine.correct_pct - weka.correct_pct, 2) + 0.0
+    print(f"  difference: {diff:+.2f} points against J48's CV, "
+          f"{round(mine.correct_pct - same, 2) + 0.0:+.2f} on the same folds")
+    return diff
 
 
 def main(arffs: list[Path]) -> int:

@@ -9,7 +9,8 @@ attribute's best threshold, C4.5's rule picks the attribute) and pruned by
 :mod:`miner.prune`, so on the same rows it is J48's tree. The parameters are
 J48's fixed defaults, not chosen from the data, so the stratified 10-fold
 cross-validation is J48's protocol: a tree fitted on nine folds, tested on the
-tenth.
+tenth, the folds those WEKA draws (:mod:`miner.folds`), so that the figures
+are the ones J48 prints for the same train.arff.
 
 Metrics follow WEKA's ``Evaluation``: percent correct, Cohen's kappa, root
 mean squared error from the class probabilities (sum over classes of the
@@ -23,20 +24,18 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
-from sklearn.model_selection import StratifiedKFold
 from sklearn.tree import DecisionTreeClassifier
 
 from miner import c45
+from miner.folds import SEED, weka_folds
 from miner.prune import CONFIDENCE, MIN_LEAF, c45_prune
 
 log = logging.getLogger(__name__)
 
-SEED = 0
 FOLDS = 10
-ALGORITHM = ("C4.5/J48 in a sklearn DecisionTreeClassifier: splits by gain ratio among "
-             "attributes of at least average MDL-corrected gain (sklearn entropy stumps find "
-             "each attribute's threshold), -M 2, pessimistic-error pruning at confidence 0.25 "
-             "with subtree raising")
+ALGORITHM = ("C4.5 as WEKA's J48 in a sklearn DecisionTreeClassifier (gain ratio over "
+             "MDL-corrected gain, sklearn stumps for the thresholds; pessimistic-error pruning "
+             "with subtree raising; WEKA's folds)")
 
 
 @dataclass(frozen=True)
@@ -93,7 +92,7 @@ def fit(X: np.ndarray, y: np.ndarray, folds: int = FOLDS, seed: int = SEED) -> R
     tree = grow(X, y)
     training = scores(y, tree.predict_proba(X))
     proba = np.zeros((len(y), 2))
-    for tr, te in StratifiedKFold(folds, shuffle=True, random_state=seed + 1).split(X, y):
+    for tr, te in weka_folds(y, folds, seed):
         proba[te] = grow(X[tr], y[tr]).predict_proba(X[te])
     params = {"confidence": CONFIDENCE, "min_samples_leaf": MIN_LEAF}
     log.info("tree: %d nodes; training %.2f %%", tree.tree_.node_count, training.correct_pct)
