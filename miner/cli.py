@@ -12,7 +12,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p = subparsers.add_parser(
         "mine", help="mine recorded games into a decision-tree policy",
         description="Rebuild every tick of the recorded games, make the balanced state vectors, "
-                    "train a pruned entropy decision tree and write policy.json, report.md, "
+                    "train a C4.5 (WEKA J48) decision tree and write policy.json, report.md, "
                     "range.png and train.arff into --out.")
     p.add_argument("files", nargs="*", metavar="FILE.rrd", help="recordings (.rrd or .jsonl)")
     p.add_argument("--out", required=True, type=Path, help="output folder")
