@@ -11,7 +11,8 @@ binary test ``x <= t`` by information gain, among the thresholds with at least
 Among the attributes whose corrected gain is at least their average, the one
 of the highest gain ratio (the gain over the entropy of the split itself)
 wins; scikit-learn cannot choose so, hence this module. The threshold is then
-the largest training value not above scikit-learn's midpoint (as J48 sets it).
+the largest training value (of all rows, not only the node's) not above the
+midpoint between the values either side of the test, as J48 sets it.
 
 The grown tree is a plain ``DecisionTreeClassifier``; :func:`miner.prune.c45_prune`
 then prunes it. Follows WEKA 3.6's ``C45ModelSelection`` and ``C45Split``,
