@@ -194,7 +194,9 @@ def _float32(X: np.ndarray) -> np.ndarray:
 def assemble(tree: Arrays, X: np.ndarray, y: np.ndarray) -> DecisionTreeClassifier:
     """A fitted ``DecisionTreeClassifier`` holding ``tree``, its class distributions those
     of the training rows ``X``, ``y``."""
-    template = DecisionTreeClassifier(max_depth=1).fit(X, y)    # its shapes; tree replaced
+    # a fitted classifier for its shapes (its tree is replaced), parameters those of C4.5's
+    template = DecisionTreeClassifier(criterion="entropy", min_samples_leaf=MIN_LEAF,
+                                      max_depth=1).fit(X, y).set_params(max_depth=None)
     p = _Pruner(tree, _float32(X), np.asarray(y, dtype=np.int64), CONFIDENCE, False)
     return _compact(template, p, 0)
 
