@@ -68,6 +68,7 @@ FAILSAFE_RANGE_M = 0.5
 START_NOISE_M = 0.02
 START_NOISE_RAD = 0.05
 ODOM_WAIT_S = 5.0
+INPUT_WAIT_S = 1.0  # lockstep: wall time a tick waits for the others' states of the one before
 KEEPALIVE_S = 0.05  # the main loop wakes at least this often for the drive's keepalive
 POSE_SOURCES = ("sim", "odom", "tracker")
 
@@ -154,6 +155,8 @@ class Agent:
         self.t_s = 0.0
         self.out: list[tuple[str, Message]] = []
         self.finished = False
+        self.pending: Tick | None = None  # lockstep: the tick waiting for the others' states
+        self.later: list[tuple[list[str], Message]] = []
 
     # ---- inputs -------------------------------------------------------------------------
 
@@ -167,8 +170,20 @@ class Agent:
             return
         parts = rel.split("/")
         if isinstance(msg, Tick):
-            self.on_tick(msg)
-        elif parts[0] == "robot" and parts[1] != self.id and not isinstance(msg, Command):
+            if msg.mode == "lockstep" and msg.seq > 0 and self.options.pose_source == "sim":
+                self.pending = msg  # stepped once the others' states of the tick before are in
+                self._step_if_ready()
+            else:
+                self.on_tick(msg)
+        elif self.pending is not None and _sent_after(msg, self.pending):
+            self.later.append((parts, msg))  # of the tick still to step: not seen yet
+        else:
+            self._take(parts, msg)
+            if self.pending is not None:
+                self._step_if_ready()
+
+    def _take(self, parts: list[str], msg: Message) -> None:
+        if parts[0] == "robot" and parts[1] != self.id and not isinstance(msg, Command):
             self._on_other(parts[1], msg)
         elif isinstance(msg, Pose) and msg.robot == self.id and msg.source == "tracker":
             self.tracker_pose = msg
@@ -181,6 +196,30 @@ class Agent:
                 self.tour.append(msg.point)
         elif isinstance(msg, Event):
             self._on_event(msg)
+
+    def _missing(self, want: int) -> list[str]:
+        """Live robots whose state of tick ``want`` is not in yet."""
+        return sorted(r for r, o in self.others.items()
+                      if not o.lost and (o.state is None or o.state.seq < want))
+
+    def _step_if_ready(self, force: bool = False) -> None:
+        """Lockstep: step the pending tick k once every live robot's state of tick k-1
+        is in (``force``: now, counting the missing ones). The world waited for those
+        states before it sent tick k, but a router forwards each to its subscribers one
+        link at a time, so tick k may overtake one of them on the way here; what comes
+        meanwhile from the others' tick k waits in ``later``."""
+        tick = self.pending
+        if tick is None or (not force and self._missing(tick.seq - 1)):
+            return
+        self.pending = None
+        self.on_tick(tick)
+        later, self.later = self.later, []
+        for parts, msg in later:
+            self._take(parts, msg)
+
+    def step_overdue(self) -> None:
+        """The pending tick's inputs did not all come (lost on the bus): step it now."""
+        self._step_if_ready(force=True)
 
     def _on_other(self, robot: str, msg: object) -> None:
         other = self.others.setdefault(robot, _Other())
@@ -275,11 +314,9 @@ class Agent:
         self._publish(tick, cause)
 
     def _check_inputs(self, want: int) -> None:
-        """Lockstep: every live robot's state (and pose) of tick ``want`` came before this
-        tick (the world waited for it); count the ones that did not, since the game then
-        differs from the one the seed gives."""
-        late = sorted(r for r, o in self.others.items()
-                      if not o.lost and (o.state is None or o.state.seq < want))
+        """Lockstep: count the live robots whose state of tick ``want`` never came (lost
+        on the bus), since the game then differs from the one the seed gives."""
+        late = self._missing(want)
         if late and not self.late_inputs:
             log.warning("agent %s: no state of tick %d from %s; this lockstep game is no "
                         "longer exact", self.id, want, ", ".join(late))
@@ -439,6 +476,13 @@ class Agent:
             tracked=self.options.pose_source == "tracker")))
 
 
+def _sent_after(msg: Message, tick: Tick) -> bool:
+    """A robot's state, pose or right of way of ``tick`` or later."""
+    if isinstance(msg, RobotState | Pose):
+        return msg.seq >= tick.seq
+    return isinstance(msg, RightOfWay) and msg.t_s >= tick.t_s
+
+
 def bus_keys(keys: bus.Keys, robot: str) -> tuple[list[str], list[str]]:
     """What an agent publishes and what it subscribes to (also the bare exchange of
     bench/sim_speed.py, which has the game's message pattern without its logic)."""
@@ -501,13 +545,19 @@ def main(options: AgentOptions, bus_options: bus.BusOptions,
             inbox.subscribe(key)
         token = session.liveliness().declare_token(keys.alive("agent", agent.id))
         log.info("agent %s up (policy %s, drive %s)", agent.id, options.policy, options.drive)
+        waiting_since = 0.0
         while not stop.is_set() and not agent.finished:
             item = inbox.get(timeout=KEEPALIVE_S)
             if item is not None:
+                waiting = agent.pending
                 agent.handle(*item)
-                for key, msg in agent.out:
-                    pubs.put(key, encode(msg))
-                agent.out.clear()
+                if agent.pending is not None and agent.pending is not waiting:
+                    waiting_since = time.monotonic()
+            if agent.pending is not None and time.monotonic() - waiting_since > INPUT_WAIT_S:
+                agent.step_overdue()
+            for key, msg in agent.out:
+                pubs.put(key, encode(msg))
+            agent.out.clear()
             drive.keepalive()
         token.undeclare()
     if agent.drops.total:
