@@ -56,15 +56,17 @@ class Pairing:
 
 def click_pauses(clicks: Iterable[Any], robots: int, end_t_s: float) -> list[tuple[int, float]]:
     """``(pauses, pause time s)`` per robot index from its clicks (``miner.game.Click``)."""
+    from miner.game import click_effects
+
     out = [(0, 0.0)] * robots
     since: list[float | None] = [None] * robots
-    for c in sorted(clicks, key=lambda c: c.t_s):
-        paused = since[c.robot] is not None
-        if not paused and c.op in ("pause", "toggle"):
+    for c, effect in click_effects(clicks):
+        start = since[c.robot]
+        if effect == "pause":
             since[c.robot] = c.t_s
             out[c.robot] = (out[c.robot][0] + 1, out[c.robot][1])
-        elif paused and c.op in ("resume", "toggle"):
-            out[c.robot] = (out[c.robot][0], out[c.robot][1] + c.t_s - since[c.robot])
+        elif effect == "resume" and start is not None:
+            out[c.robot] = (out[c.robot][0], out[c.robot][1] + c.t_s - start)
             since[c.robot] = None
     for j, start in enumerate(since):
         if start is not None:

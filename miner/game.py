@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import bisect
 import logging
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -37,6 +37,27 @@ class Click:
     op: str
     issued_by: str
     t_s: float
+
+
+def click_effects(clicks: Iterable[Click]) -> Iterator[tuple[Click, str | None]]:
+    """Each click in time order with what it did to its robot: ``"pause"`` (a pause, or a
+    toggle of a moving robot, starts a pause), ``"resume"`` (a resume, or a toggle of a
+    paused robot, ends one) or None (a pause of a paused robot, a resume of a moving one)."""
+    paused: set[int] = set()
+    for c in sorted(clicks, key=lambda c: c.t_s):
+        if c.robot not in paused and c.op in ("pause", "toggle"):
+            paused.add(c.robot)
+            yield c, "pause"
+        elif c.robot in paused and c.op in ("resume", "toggle"):
+            paused.discard(c.robot)
+            yield c, "resume"
+        else:
+            yield c, None
+
+
+def releases(clicks: Iterable[Click]) -> set[Click]:
+    """The clicks that let a robot go: every resume, and a toggle that ends a pause."""
+    return {c for c, effect in click_effects(clicks) if effect == "resume" or c.op == "resume"}
 
 
 @dataclass

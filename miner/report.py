@@ -22,7 +22,7 @@ import numpy as np
 
 from miner.paper import FIXED_RANGE_CM, PLAYERS
 from miner.train import ALGORITHM, Result, Scores
-from miner.vectors import Dataset
+from miner.vectors import LABELLING, Dataset
 from swarm.tree import CLASSES, FORMAT, FORMAT_VERSION
 
 
@@ -81,7 +81,8 @@ def policy_doc(result: Result, ds: Dataset, sources: Sequence[Source],
         "training": {"algorithm": ALGORITHM,
                      "params": result.params, "instances": len(ds),
                      "actions": int(ds.y.sum()), "clicks": ds.clicks,
-                     "state_vectors": ds.candidates},
+                     "state_vectors": ds.candidates,
+                     **({} if LABELLING[fs.name].release_is_action else {"releases": ds.releases})},
         "sources": [s.as_dict() for s in sources],
         "skipped": [{**s.as_dict(), "reason": "no operator clicks"} for s in skipped],
         "libraries": {"python": platform.python_version(), "numpy": np.__version__,
@@ -170,7 +171,9 @@ def report_md(doc: dict, result: Result, title: str) -> str:
         f"{tr['instances']} instances ({tr['actions']} action, "
         f"{tr['instances'] - tr['actions']} no action) from {tr['clicks']} clicks in "
         f"{len(doc['sources'])} recording(s); {tr['state_vectors']} state vectors before "
-        "balancing.",
+        "balancing." + (f" The {tr['releases']} releases among the clicks (a resume, or a "
+                        "toggle ending a pause: where the player let the robot go) are "
+                        "no-action vectors." if "releases" in tr else ""),
         "",
         f"Feature set: {doc['feature_set']} (" + ", ".join(
             f"{f['name']} ({f['unit']})" for f in doc["features"]) + ").",

@@ -7,12 +7,27 @@ bearing to the other robot in the arena frame, own velocity, own vector to its
 next waypoint) and ``clicked``, whether the operator clicked this robot at this
 tick. The vectors come from the same function the deployed policy calls.
 
-A click on robot r at tick k gives ONE action vector: r's vector against its
-nearest other robot, the one the click is about. (Labelling r's vectors against
-every other robot, a literal reading of the paper, marks far robots as reasons
-to click: with three robots half the action vectors had a robot across the
-arena, range fell out of the ranger persona's tree, and it split on the robot's
-own velocity instead, so a paused robot, v = 0, always "clicked".)
+A click on robot r at tick k gives ONE click vector: r's vector against the
+other robot the click is about. (Labelling r's vectors against every other
+robot, a literal reading of the paper, marks far robots as reasons to click:
+with three robots half the action vectors had a robot across the arena, range
+fell out of the ranger persona's tree, and it split on the robot's own velocity
+instead, so a paused robot, v = 0, always "clicked".) How a click is labelled
+and which robot it is about depend on the feature set (:data:`LABELLING`):
+
+- ``paper``: every click is an action (alpha = 1, "the human clicked on the
+  robot in this state"), about the nearest other robot: the tree learns where
+  the player clicks, pause or resume alike, as the paper's.
+- ``relative``, mined for the policy as it is deployed, which holds a robot
+  while the tree fires for it. A pause is an action; a release (a resume, or a
+  toggle ending a pause) is the state where the player judged the danger past
+  and let the robot go: a no-action vector. Either is about the robot of the
+  closest approach still to come (least ``dca_cm``): the danger a pause is for,
+  the one a release judges past. (With releases as actions the ranger persona's
+  tree held a robot until the distance of closest approach passed the largest
+  at a release, 26 cm: robots passing 22 cm apart, which the player let
+  through, waited for the whole pass. A player who watches every pair, as the
+  header persona, pauses for a pair that is not the nearest.)
 
 Balancing, as the paper: for every click two no-click vectors are drawn "at
 regular intervals in the log file", spread through the game; no vector comes
@@ -27,12 +42,25 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from miner.game import COLLISION_RANGE_M, Game
+from miner.game import COLLISION_RANGE_M, Game, releases
 from swarm.features import DEFAULT_SET, FEATURE_SETS, Body, FeatureSet, feature_set
 
 log = logging.getLogger(__name__)
 
 NO_CLICK_PER_CLICK = 2
+
+
+@dataclass(frozen=True)
+class Labelling:
+    """How a feature set's click vectors are made: which robot a click is about (the
+    least of ``about``), and whether a release is an action."""
+
+    about: str
+    release_is_action: bool
+
+
+LABELLING = {"paper": Labelling("range_cm", release_is_action=True),
+             "relative": Labelling("dca_cm", release_is_action=False)}
 
 
 @dataclass
@@ -49,7 +77,8 @@ class Dataset:
     other: list[str]
     sources: list[str]
     candidates: int = 0      # state vectors built (all ticks, all pairs) before balancing
-    clicks: int = 0          # clicks that gave at least one action vector
+    clicks: int = 0          # clicks that gave a click vector (an action, or a release)
+    releases: int = 0        # of those, releases labelled no action (the relative set)
     feature_set: str = DEFAULT_SET
 
     @property
@@ -108,28 +137,33 @@ def training_set(games: Sequence[Game], operator: str | None = None,
         robot=[r[5] for r in rows], other=[r[6] for r in rows],
         sources=[g.source for g in games],
         candidates=sum(p[1] for p in parts), clicks=sum(p[2] for p in parts),
-        feature_set=fs.name)
+        releases=sum(p[3] for p in parts), feature_set=fs.name)
 
 
 def _game_rows(game: Game, k: int, operator: str | None,
-               fs: FeatureSet) -> tuple[list[tuple], int, int]:
+               fs: FeatureSet) -> tuple[list[tuple], int, int, int]:
     X, valid, pairs = pair_vectors(game, fs)
-    rng = X[..., fs.features.index("range_cm")]
+    labelling = LABELLING[fs.name]
+    about = X[..., fs.features.index(labelling.about)]
     by_robot: dict[int, list[int]] = {}
     for p, (r, _) in enumerate(pairs):
         by_robot.setdefault(r, []).append(p)
     clicked_any = np.zeros(game.have.shape, dtype=bool)
     for c in game.clicks:
         clicked_any[c.tick, c.robot] = True
+    release_label = int(labelling.release_is_action)
+    let_go = {(c.tick, c.robot) for c in releases(game.clicks)}
     mine = sorted({(c.tick, c.robot) for c in game.clicks
                    if operator is None or c.issued_by == operator})
     picked: list[tuple[int, int, int]] = []       # (tick, pair, label)
-    clicks = 0
+    clicks = released = 0
     for i, r in mine:
         near = [p for p in by_robot.get(r, []) if valid[i, p]]
         if near:
             clicks += 1
-            picked.append((i, min(near, key=lambda p: rng[i, p]), 1))
+            label = release_label if (i, r) in let_go else 1
+            released += 1 - label
+            picked.append((i, min(near, key=lambda p: about[i, p]), label))
     r_of_pair = np.array([r for r, _ in pairs], dtype=np.int64)
     free = valid & ~clicked_any[:, r_of_pair] if pairs else valid
     cand = np.flatnonzero(free.ravel())            # (tick, pair) in time order
@@ -143,4 +177,4 @@ def _game_rows(game: Game, k: int, operator: str | None,
     picked.sort()
     rows = [(X[i, p], label, k, int(game.seq[i]), float(game.t_s[i]),
              game.robots[pairs[p][0]], game.robots[pairs[p][1]]) for i, p, label in picked]
-    return rows, int(X.shape[0] * X.shape[1]), clicks
+    return rows, int(X.shape[0] * X.shape[1]), clicks, released

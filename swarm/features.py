@@ -19,7 +19,11 @@ Two sets, chosen with ``clickswarm mine --features``:
   of closest approach if both keep their velocities (within ``HORIZON_S``), and
   the other robot's mode. This robot's velocity is the one it would have if it
   went (top speed toward its next waypoint, zero once done), so pausing the
-  robot does not change its own vector; the other's is the one it has.
+  robot does not change its own vector; the other's is the one it has. The
+  time is signed: negative once the closest approach is past (the pair
+  recedes), when the distance of closest approach, the least still to come, is
+  the distance now; so a passing pair that is already past, its danger over,
+  is told apart from one still to pass as near.
 
 Modes are coded by their index in ``MODES`` (moving 0, paused 1, idle 2,
 done 3, lost 4).
@@ -52,21 +56,24 @@ class Body:
     wy_m: Any
     mode: Any = 0          # index into MODES
 
-    def intended_velocity(self) -> tuple[Any, Any]:
-        """Top speed toward the next waypoint while moving or paused, else zero."""
+    def intended_velocity(self, moving_only: bool = False) -> tuple[Any, Any]:
+        """Top speed toward the next waypoint while moving or paused (only while moving
+        with ``moving_only``), else zero."""
         hx, hy = self.wx_m - self.x_m, self.wy_m - self.y_m
         norm = np.hypot(hx, hy)
-        scale = np.where((norm > 1e-9) & (np.asarray(self.mode) <= 1),
-                         TOP_SPEED_MPS / np.maximum(norm, 1e-9), 0.0)
+        goes = np.asarray(self.mode) <= (0 if moving_only else 1)
+        scale = np.where((norm > 1e-9) & goes, TOP_SPEED_MPS / np.maximum(norm, 1e-9), 0.0)
         return hx * scale, hy * scale
 
 
 def closest_approach(px: Any, py: Any, vx: Any, vy: Any, horizon_s: float) -> tuple[Any, Any]:
-    """(time, distance) of closest approach, within [0, horizon_s], for relative
-    position (px, py) and relative velocity (vx, vy) held constant."""
+    """(time, distance) of closest approach for relative position (px, py) and relative
+    velocity (vx, vy) held constant: the time within [-horizon_s, horizon_s], negative
+    when it is past; the distance the least from now on (the distance now once past)."""
     vv = vx * vx + vy * vy
-    t = np.clip(-(px * vx + py * vy) / np.maximum(vv, 1e-12), 0.0, horizon_s)
-    return t, np.hypot(px + vx * t, py + vy * t)
+    t = np.clip(-(px * vx + py * vy) / np.maximum(vv, 1e-12), -horizon_s, horizon_s)
+    ahead = np.maximum(t, 0.0)
+    return t, np.hypot(px + vx * ahead, py + vy * ahead)
 
 
 def _paper(own: Body, other: Body) -> list[Any]:
@@ -78,7 +85,8 @@ def _paper(own: Body, other: Body) -> list[Any]:
 def _relative(own: Body, other: Body) -> list[Any]:
     dx, dy = other.x_m - own.x_m, other.y_m - own.y_m
     ux, uy = own.intended_velocity()
-    rvx, rvy = other.vx_mps - ux, other.vy_mps - uy
+    ox, oy = other.intended_velocity(moving_only=True)
+    rvx, rvy = ox - ux, oy - uy
     rng = np.hypot(dx, dy)
     heading = np.arctan2(own.wy_m - own.y_m, own.wx_m - own.x_m)
     bearing = np.angle(np.exp(1j * (np.arctan2(dy, dx) - heading)))
@@ -123,8 +131,10 @@ FEATURE_SETS: dict[str, FeatureSet] = {fs.name: fs for fs in (
                                "(its course to its next waypoint), -pi..pi, left positive",
                 "closing_cmps": "closing speed, positive when approaching (this robot at "
                                 "top speed on its course, the other as it moves)",
-                "tca_s": f"time of closest approach at constant velocities, 0..{HORIZON_S:g}",
-                "dca_cm": "distance of closest approach at constant velocities",
+                "tca_s": "time of closest approach at constant velocities, "
+                         f"-{HORIZON_S:g}..{HORIZON_S:g}, negative once past (receding)",
+                "dca_cm": "distance of closest approach at constant velocities, the least "
+                          "still to come (the distance now once past)",
                 "other_mode": "the other robot's mode: " + ", ".join(
                     f"{i} {m}" for i, m in enumerate(MODES))},
                _relative),

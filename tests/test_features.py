@@ -26,6 +26,26 @@ def test_relative_features_head_on():
         100 * 0.12 * 1.0 / math.hypot(1.0, 0.5))                      # only the other moves
 
 
+def test_relative_features_once_the_closest_approach_is_past():
+    """Passing 22 cm apart: before abreast the time of closest approach is positive, after it
+    negative, and the distance of closest approach is the least still to come; the other's
+    velocity is its course while it moves (its measured one while turning is not), none once
+    paused."""
+    fs = FEATURE_SETS["relative"]
+    names = fs.features
+    own = Body(0.0, 0.0, 0.0, 0.0, 1.0, 0.0)
+    before = dict(zip(names, fs.vector(own, Body(0.48, 0.22, 0.0, 0.0, -1.0, 0.22))))
+    assert before["tca_s"] == pytest.approx(2.0) and before["dca_cm"] == pytest.approx(22.0)
+    after = dict(zip(names, fs.vector(own, Body(-0.48, 0.22, -0.12, 0.0, -1.0, 0.22))))
+    assert after["tca_s"] == pytest.approx(-2.0)
+    assert after["dca_cm"] == pytest.approx(100 * math.hypot(0.48, 0.22)) == after["range_cm"]
+    assert after["closing_cmps"] < 0
+    paused = dict(zip(names, fs.vector(own, Body(0.48, 0.22, -0.12, 0.0, -1.0, 0.22,
+                                                 mode_code("paused")))))
+    assert paused["tca_s"] == pytest.approx(4.0) and paused["dca_cm"] == pytest.approx(22.0)
+    assert paused["other_mode"] == mode_code("paused")
+
+
 @pytest.mark.parametrize("name", sorted(FEATURE_SETS))
 def test_arrays_and_scalars_agree(name):
     """The miner computes on arrays, an agent on floats: the same numbers."""

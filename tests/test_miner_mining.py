@@ -66,6 +66,38 @@ def test_the_action_vector_is_the_clicked_robot_against_its_nearest_robot():
                    if not a)
 
 
+def pass_stream():
+    """r1 heads +x; r2 beside it, 30 cm up, keeps pace; r3 comes head on from 80 cm. The
+    player pauses r1 at t=0.1 s and lets it go at t=0.2 s."""
+    at = {"r1": (0.0, 0.0, 0.12, 0.8), "r2": (0.0, 0.3, 0.12, 0.8), "r3": (0.8, 0.0, -0.12, -0.4)}
+    for k in range(4):
+        t = k * 0.1
+        yield "clock", Tick(seq=k, t_s=t, dt_s=0.1, mode="lockstep")
+        for rid, (x, y, vx, wx) in at.items():
+            yield f"robot/{rid}/pose", Pose(robot=rid, seq=k, t_s=t, x_m=x + vx * t, y_m=y,
+                                            yaw_rad=0.0, vx_mps=vx, vy_mps=0.0, source="sim")
+            yield f"robot/{rid}/state", RobotState(
+                robot=rid, seq=k, t_s=t, mode="moving", paused_by="", policy="none", goal="p",
+                remaining_m=1.0, wp_x_m=wx, wp_y_m=y)
+        if k in (1, 2):
+            yield "robot/r1/cmd", Command(op="pause" if k == 1 else "resume",
+                                          issued_by="p", t_s=t, robot="r1", view_t_s=t)
+
+
+def test_relative_set_labels_a_release_no_action_about_the_closest_approach():
+    """paper: every click an action, about the nearest robot (r2, keeping pace 30 cm away);
+    relative: the pause an action and the release not, both about r3, the one closing in."""
+    game = game_from_messages(pass_stream())
+    clicked = lambda ds: [(int(s), o, int(y)) for s, o, y, r in  # noqa: E731
+                          zip(ds.seq, ds.other, ds.y, ds.robot, strict=True)
+                          if r == "r1" and s in (1, 2)]
+    paper = training_set([game])
+    assert clicked(paper) == [(1, "r2", 1), (2, "r2", 1)] and paper.releases == 0
+    rel = training_set([game], features="relative")
+    assert clicked(rel) == [(1, "r3", 1), (2, "r3", 0)] and rel.releases == 1
+    assert (rel.y == 1).sum() == 1 and len(rel) == 2 + 2 * rel.clicks
+
+
 def test_collision_states_give_no_vectors():
     ds = training_set([game_from_messages(tiny_stream(view_t_s=0.1, collide=True))])
     pairs = {(int(s), r, o) for s, r, o in zip(ds.seq, ds.robot, ds.other, strict=True)}
