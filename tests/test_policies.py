@@ -99,8 +99,9 @@ def test_engineered_policies_pause_for_an_oncoming_robot(name):
 
 
 def test_mined_pair_arbitration_one_pause_per_pair(tree_file):
-    """Both trees fire (28 cm apart, the tree clicks under 30 cm): only the higher id waits,
-    and a neighbour that has given way does not hold the other."""
+    """Both trees fire (28 cm apart, the tree clicks under 30 cm), head on, so either one's
+    stop leaves the same gap: only the higher id waits, and a neighbour that has given way
+    does not hold the other."""
     low, high = policies.make(f"mined:{tree_file}"), policies.make(f"mined:{tree_file}")
     r2 = {"r2": Neighbour("r2", 1.28, 0.8, -0.12, 0.0, 0.0, "moving", "", (0.5, 0.8))}
     r1 = {"r1": Neighbour("r1", 1.0, 0.8, 0.12, 0.0, 0.0, "moving", "", (2.0, 0.8))}
@@ -112,6 +113,18 @@ def test_mined_pair_arbitration_one_pause_per_pair(tree_file):
     assert policies.make(f"mined:{tree_file}").decide(observation(0.0, gave_way)).go
     far = {"r2": Neighbour("r2", 1.5, 0.8, -0.12, 0.0, 0.0, "moving", "", (0.5, 0.8))}
     assert policies.make(f"mined:{tree_file}").decide(observation(0.0, far)).go
+
+
+def test_mined_pair_arbitration_the_robot_whose_stop_leaves_the_wider_gap_waits(tree_file):
+    """r2 crosses 25 cm ahead of r1: r1 standing, r2 passes it 25 cm off; r2 standing, r1
+    would pass it 10 cm off. So r1 waits, though it has the lower id."""
+    r1, r2 = policies.make(f"mined:{tree_file}"), policies.make(f"mined:{tree_file}")
+    sees_r2 = {"r2": Neighbour("r2", 1.25, 0.7, 0.0, 0.12, 0.0, "moving", "", (1.25, 1.5))}
+    sees_r1 = {"r1": Neighbour("r1", 1.0, 0.8, 0.12, 0.0, 0.0, "moving", "", (2.0, 0.8))}
+    as_r2 = dict(robot="r2", x_m=1.25, y_m=0.7, vx_mps=0.0, vy_mps=0.12, waypoint=(1.25, 1.5),
+                 goal=(1.25, 1.5))
+    assert [r1.decide(observation(k * 0.1, sees_r2)).go for k in range(3)] == [False] * 3
+    assert [r2.decide(observation(k * 0.1, sees_r1, **as_r2)).go for k in range(3)] == [True] * 3
 
 
 def test_unknown_policy_names_the_choices():

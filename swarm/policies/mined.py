@@ -16,8 +16,12 @@ never move. So a pair gets one pause: this robot evaluates the tree for the
 pair from both sides (its own vector against the neighbour, and the
 neighbour's against it, from the neighbour's pose, velocity, waypoint and
 mode on the bus) and holds only if its own side fires and either the other
-side does not, or both do and this robot comes second in the right-of-way
-order of ``fixed`` (the lower robot id goes first). A neighbour that is
+side does not, or both do and this robot is the one to wait: as the scripted
+players choose whom to pause, the robot whose standing still leaves the wider
+gap (the distance of closest approach, within ``features.HORIZON_S``, of the
+other on its course past this one standing), and with gaps within
+``TIE_M`` the one second in the right-of-way order of ``fixed`` (the lower
+robot id goes first). A neighbour that is
 already paused has given way (to this robot or another) and does not hold
 this robot; nor does a parked one (done, lost, idle: the planner routes
 around it).
@@ -33,12 +37,13 @@ from __future__ import annotations
 
 from swarm.arena import TOP_SPEED_MPS
 from swarm.auction import robot_order
-from swarm.features import Body, mode_code
+from swarm.features import HORIZON_S, Body, closest_approach, mode_code
 from swarm.policies import Decision, Neighbour, Observation, register
 from swarm.tree import MinedTree
 
 DWELL_S = 1.0
 GUARD_M = 0.25
+TIE_M = 0.02
 MODES = ("hold", "toggle")
 
 
@@ -51,6 +56,13 @@ def own_body(obs: Observation) -> Body:
 def neighbour_body(n: Neighbour) -> Body:
     wx, wy = n.wp if n.wp is not None else (n.x_m, n.y_m)
     return Body(n.x_m, n.y_m, n.vx_mps, n.vy_mps, wx, wy, mode_code(n.mode))
+
+
+def gap_standing(still: Body, goes: Body) -> float:
+    """How near ``goes``, on its course at top speed, comes to ``still`` standing (m)."""
+    vx, vy = goes.intended_velocity()
+    _, dca = closest_approach(still.x_m - goes.x_m, still.y_m - goes.y_m, -vx, -vy, HORIZON_S)
+    return float(dca)
 
 
 class MinedPolicy:
@@ -80,7 +92,12 @@ class MinedPolicy:
         them = neighbour_body(n)
         if not self.fires(me, them):
             return False
-        return not self.fires(them, me) or robot_order(obs.robot) > robot_order(n.robot)
+        if not self.fires(them, me):
+            return True
+        mine, theirs = gap_standing(me, them), gap_standing(them, me)
+        if abs(mine - theirs) > TIE_M:
+            return mine > theirs
+        return robot_order(obs.robot) > robot_order(n.robot)
 
     def _clicks(self, obs: Observation) -> bool:
         me = own_body(obs)
