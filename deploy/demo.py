@@ -5,9 +5,10 @@
    players) with the robots on policy ``none``, each game recorded (seeds 1..N).
 2. Mining (section 3.2): one policy per player (``mine --by-operator``), with
    the report (Tables 1 and 4, Figs. 3 and 7) of each, on the ``relative``
-   feature set (``FEATURES``): on seeds 101..110 of A, C and D its trees kept
-   each persona's mission time within 10 %, the paper set's did not (the
-   ranger's tree paused a robot about 12 s a game, the player about 1 to 3 s).
+   feature set (``FEATURES``): on seeds 101..110 of A, C and D its trees came
+   within 3 % of each persona's mission time (ranger x1.021, header x1.006),
+   the paper set's within 8 and 15 % (x1.078, x1.148), pausing about 12 s a
+   game where the players paused 1 to 3 s.
 3. Deployment (section 3.3): the first player's tree exported as JSON, Python
    and C into ``deploy/``, footprints printed; the agents load the exported JSON.
 4. Comparison (sections 4 and 5), on seeds the training never saw (from 101):
