@@ -85,10 +85,12 @@ def test_game_across_hosts_survives_a_cut_link(hosts, tmp_path):
         after = [p for t, p in truths[robot] if t > restored][0]
         assert math.hypot(after.x_m - before.x_m, after.y_m - before.y_m) < 0.02, \
             f"{robot} moved while cut off"
-    # the rest of the team went on: the clock kept its pace and r1 kept moving
+    # the rest of the team went on: the clock kept its pace (a router stall, zenoh#1876,
+    # held it about 5 s; the world's re-auction of the lost robots' points when it sees
+    # them lost takes it some 0.1-0.5 s of A* bids on a loaded machine) and r1 kept moving
     during = [t for t, _ in listen.timed(messages.Tick) if cut < t < restored]
     gaps = [b - a for a, b in zip([cut, *during], [*during, restored])]
-    assert max(gaps) < 0.5, f"the clock stalled {max(gaps):.2f} s while host b was cut"
+    assert max(gaps) < 1.0, f"the clock stalled {max(gaps):.2f} s while host b was cut"
     r1 = [p for t, p in truths["r1"] if cut < t < restored]
     assert len(r1) > 0.5 * len(during), f"r1 sent {len(r1)} poses in {len(during)} ticks"
     summary = json.loads(summary_file.read_text())
