@@ -86,8 +86,8 @@ def test_game_across_hosts_survives_a_cut_link(hosts, tmp_path):
         assert math.hypot(after.x_m - before.x_m, after.y_m - before.y_m) < 0.02, \
             f"{robot} moved while cut off"
     # the rest of the team went on: the clock kept its pace (a router stall, zenoh#1876,
-    # held it about 5 s; the world's re-auction of the lost robots' points when it sees
-    # them lost takes it some 0.1-0.5 s of A* bids on a loaded machine) and r1 kept moving
+    # held it about 5 s; seeing them lost, the world re-auctions their points between two
+    # ticks and waits for the bids: 0.53 s once on a loaded machine) and r1 kept moving
     during = [t for t, _ in listen.timed(messages.Tick) if cut < t < restored]
     gaps = [b - a for a, b in zip([cut, *during], [*during, restored])]
     assert max(gaps) < 1.0, f"the clock stalled {max(gaps):.2f} s while host b was cut"
