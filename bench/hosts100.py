@@ -161,7 +161,7 @@ def report(args, summary: dict, usage: dict[str, Usage], startup_s: float, wall_
     procs = {name: figures(u) for name, u in usage.items()}
     agents = [v for k, v in procs.items() if k.startswith("agent ")]
     spread = {k: {"min": min(a[k] for a in agents),
-                  "median": statistics.median(a[k] for a in agents),
+                  "median": round(statistics.median(a[k] for a in agents), 3),
                   "max": max(a[k] for a in agents)}
               for k in ("cpu_share", "rss_mb", "pss_mb", "anon_mb")}
     return {
