@@ -3,7 +3,8 @@ host), a realtime game of A at 2x with ``fixed``: mission complete, no collision
 no robot lost, ticks on time (at most 1 in 10 over half a period late: the
 machine is shared), and each agent's CPU and memory read from /proc (its
 own and proportional memory bounded; resident size reported). And a Ctrl-C
-mid-game leaves no namespace and no process behind. Needs root and iproute2; skipped with the reason elsewhere."""
+mid-game leaves no namespace and no process behind. Needs root and iproute2;
+skipped with the reason elsewhere."""
 
 from __future__ import annotations
 
