@@ -91,6 +91,11 @@ class RobotState(_Message, frozen=True):
     pose: Pose | None = None
     tracked: bool = False
 
+    @property
+    def steering_pose(self) -> Pose | None:
+        """The pose others steer by, when this state carries it (not when tracked)."""
+        return None if self.tracked else self.pose
+
 
 def poses_of(key: str, msg: _Message) -> list[tuple[str, Pose]]:
     """The poses ``msg`` (on ``key``, relative to the session) stands for, each on the key
@@ -102,8 +107,9 @@ def poses_of(key: str, msg: _Message) -> list[tuple[str, Pose]]:
     if not isinstance(msg, RobotState) or msg.pose is None:
         return []
     prefix = f"robot/{msg.robot}/"
+    steering = msg.steering_pose
     return ([(prefix + "truth", msg.pose)] if msg.pose.source == "sim" else []) + \
-        ([] if msg.tracked else [(prefix + "pose", msg.pose)])
+        ([] if steering is None else [(prefix + "pose", steering)])
 
 
 def with_poses(items: Iterable[tuple[str, Message]]) -> Iterator[tuple[str, Message]]:

@@ -18,16 +18,7 @@ import time
 from collections.abc import Sequence
 
 from swarm import bus
-from swarm.messages import (
-    DropCounter,
-    Event,
-    OperatorStatus,
-    Pose,
-    RobotState,
-    Tick,
-    encode,
-    poses_of,
-)
+from swarm.messages import DropCounter, Event, OperatorStatus, Pose, RobotState, Tick, encode
 from swarm_operator.personas import ScriptedPlayer, get_persona
 
 log = logging.getLogger(__name__)
@@ -88,9 +79,8 @@ class _Game:
             self.poses[msg.robot] = msg
         else:
             self.states[msg.robot] = msg
-            for key, pose in poses_of(f"robot/{msg.robot}/state", msg):
-                if key.endswith("/pose"):
-                    self.poses[msg.robot] = pose
+            if msg.steering_pose is not None:
+                self.poses[msg.robot] = msg.steering_pose
             if msg.mode == "lost":
                 self.expected.discard(msg.robot)
             else:

@@ -41,7 +41,6 @@ from swarm.messages import (
     RobotState,
     Tick,
     encode,
-    poses_of,
     to_dict,
 )
 
@@ -136,10 +135,9 @@ class Console:
                 self._dirty.setdefault("poses", set()).add(msg.robot)
         elif isinstance(msg, RobotState):
             self.states[msg.robot] = msg
-            for key, pose in poses_of(rel, msg):
-                if key.endswith("/pose"):
-                    self.poses[msg.robot] = pose
-                    self._dirty.setdefault("poses", set()).add(msg.robot)
+            if msg.steering_pose is not None:
+                self.poses[msg.robot] = msg.steering_pose
+                self._dirty.setdefault("poses", set()).add(msg.robot)
             self.visited.update(msg.visited)
             self._dirty.setdefault("states", set()).add(msg.robot)
         else:
