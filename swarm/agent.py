@@ -209,8 +209,12 @@ class Agent:
         link at a time, so tick k may overtake one of them on the way here; what comes
         meanwhile from the others' tick k waits in ``later``."""
         tick = self.pending
-        if tick is None or (not force and self._missing(tick.seq - 1)):
+        if tick is None:
             return
+        late = self._missing(tick.seq - 1)
+        if late and not force:
+            return
+        self._count_late(tick.seq - 1, late)
         self.pending = None
         self.on_tick(tick)
         later, self.later = self.later, []
@@ -282,8 +286,6 @@ class Agent:
         if tick.mode == "lockstep" and not self.drive.simulated:
             raise ValueError(f"agent {self.id}: a ROS 2 robot runs on wall time; play it in a "
                             "realtime game (world --mode realtime)")
-        if tick.mode == "lockstep" and tick.seq > 0 and self.options.pose_source == "sim":
-            self._check_inputs(tick.seq - 1)
         self._apply_commands()
         self._update_goal()
         decision = self._decide(dt)
@@ -313,10 +315,9 @@ class Agent:
         self.paused = paused_now
         self._publish(tick, cause)
 
-    def _check_inputs(self, want: int) -> None:
+    def _count_late(self, want: int, late: list[str]) -> None:
         """Lockstep: count the live robots whose state of tick ``want`` never came (lost
         on the bus), since the game then differs from the one the seed gives."""
-        late = self._missing(want)
         if late and not self.late_inputs:
             log.warning("agent %s: no state of tick %d from %s; this lockstep game is no "
                         "longer exact", self.id, want, ", ".join(late))

@@ -400,7 +400,8 @@ def main(options: WorldOptions, bus_options: bus.BusOptions,
                                         keys.auction("award")])
         world = World(options, game, keys, lambda k, m: pubs.put(k, encode(m)), inbox)
         world.stop = bus.stop_on_signals(stop)
-        for key in (keys.robot("*", "state"), keys.robot("*", "pose"), keys.auction("bid/*"),
+        judged = [keys.robot("*", "pose")] if options.referee == "pose" else []  # tracker's
+        for key in (keys.robot("*", "state"), *judged, keys.auction("bid/*"),
                     keys("tracker/status"), keys("recorder/status"), keys("operator/*/status")):
             inbox.subscribe(key)
         inbox.subscribe(keys("alive/**"), kind="liveliness")
