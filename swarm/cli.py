@@ -19,8 +19,10 @@ import argparse
 import faulthandler
 import importlib
 import logging
+import re
 import signal
 import sys
+from typing import Any
 
 COMMAND_MODULES = [
     "swarm.router",
@@ -29,9 +31,11 @@ COMMAND_MODULES = [
     "swarm.ros2_robot",
     "swarm.launch",
     "swarm.tools",
+    "swarm.command",
     "swarm_operator.cli",
     "swarm_operator.study",
-    "swarm.recorder",
+    "swarm.recording.recorder",
+    "swarm.recording.replay",
     "swarm.bag",
     "miner.cli",
     "deploy.cli",
@@ -47,8 +51,9 @@ COMMANDS = {
     "world": "swarm.world",
     "agent": "swarm.agent",
     "ros2-robot": "swarm.ros2_robot",
-    "record": "swarm.recorder",
+    "record": "swarm.recording.recorder",
     "play": "swarm.launch",
+    "cmd": "swarm.command",
     "operator": "swarm_operator.cli",
     "tracker": "tracker.node",
 }
@@ -58,34 +63,72 @@ class UserError(Exception):
     """An error the user can fix; printed as one line, exit status 2."""
 
 
+def _add_verbosity(parser: argparse.ArgumentParser, default: Any) -> None:
+    """``-v``/``-q``, before the subcommand and after it alike (counted together)."""
+    parser.add_argument("-v", "--verbose", action="count", default=default,
+                        help="more log output (play: -v each process's own lines too; -vv debug)")
+    parser.add_argument("-q", "--quiet", action="count", default=default,
+                        help="less log output: warnings and errors only")
+
+
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The parser of every subcommand, or only of ``command`` when ``COMMANDS`` has it."""
     parser = argparse.ArgumentParser(
         prog="clickswarm",
         description="Teach a robot team collision avoidance from a human's clicks.")
-    parser.add_argument("-v", "--verbose", action="count", default=0,
-                        help="more log output (-vv for debug)")
+    _add_verbosity(parser, 0)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
     modules = [COMMANDS[command]] if command in COMMANDS else COMMAND_MODULES
     for name in modules:
         importlib.import_module(name).add_commands(sub)
+    for subparser in sub.choices.values():
+        # a subcommand's own -v/-q count on from the top level's (argparse copies its
+        # namespace over the top level's: SUPPRESS keeps an unused one from resetting it)
+        _add_verbosity(subparser, argparse.SUPPRESS)
     return parser
 
 
 def _command(argv: list[str]) -> str | None:
-    """The subcommand word of ``argv`` (the first argument that is not -v/--verbose)."""
+    """The subcommand word of ``argv`` (the first argument that is not -v/-q)."""
     for arg in argv:
-        if arg not in ("-v", "-vv", "-vvv", "--verbose"):
+        if not re.fullmatch(r"-[vq]+|--verbose|--quiet", arg):
             return arg
     return None
+
+
+class _Lines(logging.Formatter):
+    """``clickswarm world: waiting for r1 r2 r3``, as the command's own lines read;
+    warnings say so, and debug lines name their module."""
+
+    def __init__(self, command: str) -> None:
+        super().__init__()
+        self.command = command
+
+    def format(self, record: logging.LogRecord) -> str:
+        text = record.getMessage()
+        if record.exc_info:
+            text += "\n" + self.formatException(record.exc_info)
+        if record.levelno == logging.INFO:
+            return f"clickswarm {self.command}: {text}"
+        if record.levelno < logging.INFO:
+            return f"clickswarm {self.command}: debug: {record.name}: {text}"
+        return f"clickswarm {self.command}: {record.levelname.lower()}: {text}"
+
+
+def log_level(args: argparse.Namespace) -> int:
+    """INFO by default (each process says it is up and what it did), WARNING with -q,
+    DEBUG with -vv."""
+    louder = args.verbose - args.quiet
+    return logging.WARNING if louder < 0 else logging.INFO if louder < 2 else logging.DEBUG
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     parser = build_parser(_command(argv))
     args = parser.parse_args(argv)
-    level = [logging.WARNING, logging.INFO, logging.DEBUG][min(args.verbose, 2)]
-    logging.basicConfig(level=level, format="%(name)s: %(levelname)s: %(message)s")
+    handler = logging.StreamHandler()
+    handler.setFormatter(_Lines(args.command))
+    logging.basicConfig(level=log_level(args), handlers=[handler])
     try:
         faulthandler.register(signal.SIGUSR1, all_threads=True)
     except ValueError:  # stderr is no file (a test's capture, in process): no stacks then
