@@ -11,15 +11,27 @@ paper's robots all explore, so the team's longest tour is what is kept short.
 The lowest bid wins that point; ties go to the lower robot id. Rounds repeat
 until every point is allocated. A lost robot's unvisited points are auctioned
 again the same way.
+
+Here are both sides: a robot's bid (:func:`best_bid`, what an agent sends), the
+round's winner (:func:`winner`) and the rounds the world runs (:class:`Auctioneer`:
+announce, wait for the bids, award), so the mechanism reads in one place. The
+auctioneer is free of the bus: it announces, awards and waits through functions
+it is given.
 """
 
 from __future__ import annotations
 
+import logging
 import math
 import re
 from collections.abc import Callable, Iterable, Sequence
 
-from swarm.messages import Award, Bid, Point
+from swarm.arena import InterestPoint
+from swarm.messages import Announce, Award, Bid, Point
+
+log = logging.getLogger(__name__)
+
+BID_TIMEOUT_S = 10.0  # a round waits at most this long for the bids
 
 
 def robot_order(robot: str) -> tuple[str, int, str]:
@@ -55,3 +67,66 @@ def winner(round_: int, bids: Iterable[Bid]) -> Award | None:
         return None
     b = ranked[0]
     return Award(round=round_, point=b.point, robot=b.robot, cost_m=b.cost_m)
+
+
+class Auctioneer:
+    """The world's side of the auction. Each round it announces the points left to the
+    live robots (``bidders()``), waits (``wait(until, timeout_s)``) until each has bid
+    or is no longer live, and awards the point of the lowest bid; ``award`` gives it to
+    the robot (and says so) before the next round, so a robot lost meanwhile gives its
+    points back. Round numbers go on through the game's re-auctions."""
+
+    def __init__(self, announce: Callable[[Announce], None], award: Callable[[Award], None],
+                 wait: Callable[[Callable[[], bool], float], bool],
+                 bidders: Callable[[], list[str]]) -> None:
+        self.announce = announce
+        self.award = award
+        self.wait = wait
+        self.bidders = bidders
+        self.bids: dict[str, Bid] = {}  # by robot; those of other rounds are ignored
+        self.round = 0
+
+    def take(self, bid: Bid) -> None:
+        self.bids[bid.robot] = bid
+
+    def allocate(self, points: Sequence[InterestPoint]) -> None:
+        """Round 0: every point announced, the pre-assigned ones (test cases) awarded to
+        their robots; then the others auctioned."""
+        self.announce(Announce(round=0, points=[_point(p) for p in points], robots=[]))
+        for p in points:
+            if p.robot is not None:
+                self.award(Award(round=0, point=p.id, robot=p.robot, cost_m=0.0))
+        self.auction([p for p in points if p.robot is None])
+
+    def auction(self, points: Sequence[InterestPoint]) -> None:
+        """Rounds until every point is awarded, no robot is live or a round has no bids."""
+        left = [_point(p) for p in points]
+        while left:
+            robots = self.bidders()
+            if not robots:
+                break
+            award = self._round(left, robots)
+            if award is None:
+                break
+            self.award(award)
+            left = [p for p in left if p.id != award.point]
+
+    def _round(self, points: list[Point], robots: list[str]) -> Award | None:
+        """One round among ``robots``: its award, or None when nobody bid."""
+        self.round += 1
+        self.bids.clear()
+        self.announce(Announce(round=self.round, points=points, robots=robots))
+        self.wait(lambda: self._all_bid(robots), BID_TIMEOUT_S)
+        award = winner(self.round, self.bids.values())
+        if award is None:
+            log.warning("auction round %d: no bids for %s", self.round, [p.id for p in points])
+        return award
+
+    def _all_bid(self, robots: list[str]) -> bool:
+        """Every robot of the round bid, or is no longer live (lost: not waited for)."""
+        live = self.bidders()
+        return all(r in self.bids or r not in live for r in robots)
+
+
+def _point(p: InterestPoint) -> Point:
+    return Point(id=p.id, x_m=p.x_m, y_m=p.y_m)

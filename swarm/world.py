@@ -1,20 +1,28 @@
 """``clickswarm world``: the clock, the auctioneer and the referee of one game.
 
-Clock: in ``lockstep`` Tick k goes out only after every live agent (and every
+Clock: in ``lockstep`` tick k goes out only after every live agent (and every
 process named by ``--wait-for``: the tracker, scripted operators) has reported
-tick k-1, so a game runs as fast as the processes allow and is reproducible for
-a seed; in ``realtime`` it ticks at wall rate and nobody waits.
+tick k-1, and robots that cannot meet step several ticks at once
+(:mod:`swarm.lockstep`: the barrier and the lookahead window), so a game runs as
+fast as the processes allow and is reproducible for a seed; in ``realtime`` it
+ticks at wall rate and nobody waits.
 Relay: with each tick the world sends every robot its ``robot/<id>/@tick``, the
 states of the others it can meet as the world has them (in lockstep: of the tick
-before, which it waited for) and the right-of-way messages addressed to it, so an
-agent hears one message a tick, not the whole team (:meth:`World.relay`).
+before, which it waited for; :mod:`swarm.relay` chooses them) and the right-of-way
+messages addressed to it, so an agent hears one message a tick, not the whole team
+(:meth:`World.relay`).
 Auctioneer: before the first tick, the sequential single-item auction of the
-interest points (``swarm.auction``); a lost robot's unvisited points are
-auctioned again. Referee: collisions from truth poses (centres closer than two
-radii, counted once per contact), or, where there is no truth (ROS 2 robots), from
-the poses the agents steer by (``--referee pose``; the summary's ``referee`` says
-which, and from what source), goal reached, mission complete. At the end it
-publishes a ``game_end`` Event whose detail is the game summary.
+interest points (:class:`swarm.auction.Auctioneer`); a lost robot's unvisited points
+are auctioned again. Referee (:mod:`swarm.referee`, the measures of the paper's
+sections 4 and 5): collisions from truth poses (centres closer than two radii,
+counted once per contact), or, where there is no truth (ROS 2 robots), from the
+poses the agents steer by (``--referee pose``; the summary's ``referee`` says which,
+and from what source); goal reached, mission complete. At the end it publishes a
+``game_end`` Event whose detail is the game summary.
+
+:class:`World` is free of the bus, as :class:`swarm.agent.Agent` is: messages in
+(:meth:`World.handle`, through ``inbox``), messages out (``publish``); :func:`main`
+is the zenoh loop.
 """
 
 from __future__ import annotations
@@ -23,7 +31,6 @@ import argparse
 import functools
 import json
 import logging
-import math
 import threading
 import time
 from collections.abc import Callable
@@ -32,11 +39,11 @@ from pathlib import Path as FilePath
 from typing import Any
 
 import msgspec
-import numpy as np
 
-from swarm import bus
-from swarm.arena import REACHED_M, ROBOT_RADIUS_M, TOP_SPEED_MPS, GameConfig, load_game
-from swarm.auction import robot_order, winner
+from swarm import bus, lockstep
+from swarm.arena import GameConfig, InterestPoint, load_game
+from swarm.auction import Auctioneer, robot_order
+from swarm.lockstep import BARRIER_TIMEOUT_S, LOOKAHEAD_TICKS, RECORDER_SLACK_S, Barrier
 from swarm.messages import (
     Announce,
     Award,
@@ -45,7 +52,6 @@ from swarm.messages import (
     DropCounter,
     Event,
     OperatorStatus,
-    Point,
     Pose,
     RecorderStatus,
     RightOfWay,
@@ -56,21 +62,16 @@ from swarm.messages import (
     encode_robot_tick,
     poses_of,
 )
+from swarm.referee import REFEREE_SOURCES, Referee
+from swarm.relay import RELAY_MARGIN_M, audience
+
+# RELAY_MARGIN_M and LOOKAHEAD_TICKS: imported from here by the launcher, tests and benches
+__all__ = ["LOOKAHEAD_TICKS", "RELAY_MARGIN_M", "World", "WorldOptions", "add_commands",
+           "format_summary", "main"]
 
 log = logging.getLogger(__name__)
 
-COLLISION_M = 2 * ROBOT_RADIUS_M
 STARTUP_TIMEOUT_S = 60.0
-BARRIER_TIMEOUT_S = 5.0
-BID_TIMEOUT_S = 10.0
-REFEREE_SOURCES = ("truth", "pose")
-RECORDER_SLACK_S = 0.9  # lockstep: never more than this sim time ahead of the recorder
-# added to a robot's reach: the distance is measured between the poses the robots
-# report, which may differ from those they steer by (the tracker's) by a few cm
-RELAY_MARGIN_M = 0.1
-# lockstep: at most this many ticks go out at once to robots that cannot meet before their
-# end (World.window); 1 steps the game one tick at a time
-LOOKAHEAD_TICKS = 10
 
 
 @dataclass(frozen=True)
@@ -109,6 +110,8 @@ class WorldOptions:
 
 @dataclass
 class _Robot:
+    """What the world knows of a robot."""
+
     alive: bool = False
     lost: bool = False
     state: RobotState | None = None
@@ -116,7 +119,6 @@ class _Robot:
     tracked: msgspec.Raw | None = None  # the tracker's latest pose of it, as it came
     commands: list[msgspec.Raw] = field(default_factory=list)  # to relay with the next tick
     swapping: bool = False  # a set_policy among them: its reach is not known yet
-    judged: Pose | None = None  # the latest pose the referee judges (truth, or pose)
     assigned: list[str] = field(default_factory=list)
     joined_at: int = -1  # tick at which it (re)joined: not waited for before the next one
     lost_at: int = -1  # tick at which it was lost
@@ -133,25 +135,24 @@ class World:
         self.robots = {r.id: _Robot() for r in game.robots}
         self.points = {p.id: p for p in game.points}
         self.drops = DropCounter("world")
-        self.bids: dict[str, Bid] = {}
-        self.acks: dict[str, int] = {}  # "tracker" / "operator:ID" -> last seq reported
-        self.alive_others: set[str] = set()
+        self.barrier = Barrier(self.robots, options.wait_for, options.dt_s)
+        self.auctioneer = Auctioneer(self._announce, self._award, self.pump, self.live)
+        self.referee = Referee(options.referee)
         self.t_s = 0.0
         self.seq = 0
-        self.collisions = 0
-        self.in_contact: set[tuple[str, str]] = set()
-        self.min_pair_m = math.inf
         self.tracker: TrackerStatus | None = None
         self.recorder: RecorderStatus | None = None
         self.operators: dict[str, OperatorStatus] = {}
         self.stop = threading.Event()
-        self.round = 0
-        self.orphans: list[Any] = []  # points of lost robots, still to auction again
-        self.referee_sources: set[str] = set()  # what the judged poses came from
+        self.orphans: list[InterestPoint] = []  # points of lost robots, still to auction again
         self.late_ticks = 0  # realtime: ticks sent more than half a period after due
-        self.rows: dict[str, list[msgspec.Raw]] = {}  # right of way, by the robot it is for
-        self.history: dict[int, dict[str, Pose]] | None = None  # judged poses of a window
         self.max_late_s = 0.0
+        self.rows: dict[str, list[msgspec.Raw]] = {}  # right of way, by the robot it is for
+
+    @property
+    def alive_others(self) -> set[str]:
+        """The processes of ``--wait-for`` roles (tracker, operator:ID, recorder) up."""
+        return self.barrier.up
 
     # ---- inputs -------------------------------------------------------------------------
 
@@ -164,49 +165,62 @@ class World:
         if cls is None:
             return
         msg = self.drops.decode(cls, rel, payload)
-        if msg is None:
-            return
+        if msg is not None:
+            self._on_message(rel, msg, msgspec.Raw(payload))
+
+    def _on_message(self, rel: str, msg: Any, raw: msgspec.Raw) -> None:
+        """A message decoded once, on ``rel``; ``raw``: its payload, to relay verbatim."""
         parts = rel.split("/")
-        if isinstance(msg, RobotState) and parts[1] == msg.robot in self.robots:
-            robot = self.robots[msg.robot]
-            robot.state, robot.payload = msg, msgspec.Raw(payload)
-            if robot.lost and msg.seq > robot.lost_at:
-                # it answered a tick sent after it was lost: it is back, whatever the
-                # liveliness tokens said (their put and delete can cross after a cut link)
-                self._rejoin(msg.robot)
-            for key, pose in poses_of(rel, msg):
-                self._judge(key, pose)
-        elif isinstance(msg, Pose) and parts[1] == msg.robot in self.robots:
-            self._judge(rel, msg)
+        if isinstance(msg, RobotState) and self._about_robot(parts, msg.robot):
+            self._on_state(rel, msg, raw)
+        elif isinstance(msg, Pose) and self._about_robot(parts, msg.robot):
+            self.referee.keep(rel, msg)
             if msg.source == "tracker":
-                self.robots[msg.robot].tracked = msgspec.Raw(payload)
+                self.robots[msg.robot].tracked = raw
         elif isinstance(msg, Command):
-            for target in self.robots if parts[0] == "fleet" else \
-                    [parts[1]] if parts[1] in self.robots else []:
-                self.robots[target].commands.append(msgspec.Raw(payload))
-                self.robots[target].swapping |= msg.op == "set_policy"
+            self._on_command(parts, msg, raw)
         elif isinstance(msg, RightOfWay) and parts[1] == msg.robot and msg.other in self.robots:
-            self.rows.setdefault(msg.other, []).append(msgspec.Raw(payload))
+            self.rows.setdefault(msg.other, []).append(raw)
         elif isinstance(msg, Bid) and parts[2] == msg.robot:
-            self.bids[msg.robot] = msg
-        elif isinstance(msg, TrackerStatus):
+            self.auctioneer.take(msg)
+        else:
+            self._on_status(parts, msg)
+
+    def _about_robot(self, parts: list[str], robot: str) -> bool:
+        """The message is on the key of the robot it is about, a robot of this game."""
+        return parts[1] == robot and robot in self.robots
+
+    def _on_state(self, rel: str, msg: RobotState, raw: msgspec.Raw) -> None:
+        robot = self.robots[msg.robot]
+        robot.state, robot.payload = msg, raw
+        if robot.lost and msg.seq > robot.lost_at:
+            # it answered a tick sent after it was lost: it is back, whatever the
+            # liveliness tokens said (their put and delete can cross after a cut link)
+            self._rejoin(msg.robot)
+        for key, pose in poses_of(rel, msg):
+            self.referee.keep(key, pose)
+
+    def _on_command(self, parts: list[str], msg: Command, raw: msgspec.Raw) -> None:
+        """An operator's command, relayed with the next tick of its robot (or of all)."""
+        if parts[0] == "fleet":
+            targets = list(self.robots)
+        else:
+            targets = [parts[1]] if parts[1] in self.robots else []
+        for target in targets:
+            self.robots[target].commands.append(raw)
+            self.robots[target].swapping |= msg.op == "set_policy"
+
+    def _on_status(self, parts: list[str], msg: Any) -> None:
+        """The tracker's, the recorder's or an operator's report of a tick."""
+        if isinstance(msg, TrackerStatus):
             self.tracker = msg
-            self.acks["tracker"] = msg.seq
+            self.barrier.ack("tracker", msg.seq)
         elif isinstance(msg, RecorderStatus):
             self.recorder = msg
-            self.acks["recorder"] = msg.seq
+            self.barrier.ack("recorder", msg.seq)
         elif isinstance(msg, OperatorStatus) and parts[1] == msg.operator:
             self.operators[msg.operator] = msg
-            self.acks[f"operator:{msg.operator}"] = msg.seq
-
-    def _judge(self, key: str, pose: Pose) -> None:
-        """Keep the pose the referee judges: the truth, or (``--referee pose``) the pose
-        the robot steers by (the tracker's, or its own report)."""
-        if key.rsplit("/", 1)[-1] == self.options.referee:
-            self.robots[pose.robot].judged = pose
-            self.referee_sources.add(pose.source)
-            if self.history is not None:
-                self.history.setdefault(pose.seq, {})[pose.robot] = pose
+            self.barrier.ack(f"operator:{msg.operator}", msg.seq)
 
     def _on_liveliness(self, up: bool, parts: list[str]) -> None:
         if len(parts) != 3 or parts[0] != "alive":
@@ -222,7 +236,10 @@ class World:
                 self._lose(ident, "liveliness token gone")
         elif role in ("tracker", "operator", "recorder"):
             name = f"operator:{ident}" if role == "operator" else role
-            (self.alive_others.add if up else self.alive_others.discard)(name)
+            if up:
+                self.alive_others.add(name)
+            else:
+                self.alive_others.discard(name)
 
     def pump(self, until: Callable[[], bool], timeout_s: float) -> bool:
         """Handle messages until ``until()`` holds (True) or the timeout passes (False)."""
@@ -236,7 +253,7 @@ class World:
                 self.handle(*item)
         return True
 
-    # ---- the game -----------------------------------------------------------------------
+    # ---- the team -----------------------------------------------------------------------
 
     def live(self) -> list[str]:
         return sorted((r for r, s in self.robots.items() if s.alive and not s.lost),
@@ -265,271 +282,173 @@ class World:
     def visited(self) -> set[str]:
         return {p for r in self.robots.values() if r.state is not None for p in r.state.visited}
 
-    def auction(self, points: list[Any]) -> None:
-        """Sequential single-item auction of ``points`` among the live robots."""
-        pts = [Point(id=p.id, x_m=p.x_m, y_m=p.y_m) for p in points]
-        round_ = self.round
-        while pts and self.live():
-            round_ += 1
-            bidders = self.live()
-            self.bids.clear()
-            self.publish(self.keys.auction("announce"),
-                         Announce(round=round_, points=pts, robots=bidders))
-            def all_bid(b: list[str] = bidders) -> bool:
-                return all(r in self.bids or self.robots[r].lost for r in b)
+    def mission_complete(self) -> bool:
+        return set(self.points) <= self.visited()
 
-            self.pump(all_bid, BID_TIMEOUT_S)
-            award = winner(round_, self.bids.values())  # bids of other rounds are ignored
-            if award is None:
-                log.warning("auction round %d: no bids for %s", round_, [p.id for p in pts])
-                break
-            self.publish(self.keys.auction("award"), award)
-            self.robots[award.robot].assigned.append(award.point)
-            pts = [p for p in pts if p.id != award.point]
-        self.round = round_
+    # ---- the auction --------------------------------------------------------------------
 
     def allocate(self) -> None:
-        everything = [Point(id=p.id, x_m=p.x_m, y_m=p.y_m) for p in self.game.points]
-        self.publish(self.keys.auction("announce"), Announce(round=0, points=everything,
-                                                             robots=[]))
-        for p in self.game.points:
-            if p.robot is not None:
-                self.publish(self.keys.auction("award"),
-                             Award(round=0, point=p.id, robot=p.robot, cost_m=0.0))
-                self.robots[p.robot].assigned.append(p.id)
-        self.auction([p for p in self.game.points if p.robot is None])
+        """The interest points shared out before the first tick."""
+        self.auctioneer.allocate(self.game.points)
 
-    @staticmethod
-    def _answered(s: _Robot, seq: int) -> bool:
-        """The robot's part of tick ``seq`` is done: reported, lost, or joined since."""
-        return s.lost or s.joined_at >= seq or (s.state is not None and s.state.seq >= seq)
+    def _announce(self, announce: Announce) -> None:
+        self.publish(self.keys.auction("announce"), announce)
 
-    def reported(self, seq: int) -> bool:
-        robots_done = all(self._answered(s, seq) for s in self.robots.values())
-        slack = {"recorder": self.recorder_slack()}
-        others_done = all(self.acks.get(w, -1) >= seq - slack.get(w, 0)
-                          for w in self.options.wait_for if w in self.alive_others)
-        return robots_done and others_done
+    def _award(self, award: Award) -> None:
+        self.publish(self.keys.auction("award"), award)
+        self.robots[award.robot].assigned.append(award.point)
 
-    def recorder_slack(self) -> int:
-        """Ticks the world may be ahead of what the recorder reported on disk."""
-        return int(RECORDER_SLACK_S / self.options.dt_s)
-
-    def referee(self) -> None:
-        judged = [(r, s.judged) for r, s in sorted(self.robots.items()) if s.judged is not None]
-        for i, (a, pa) in enumerate(judged):
-            for b, pb in judged[i + 1:]:
-                d = math.hypot(pa.x_m - pb.x_m, pa.y_m - pb.y_m)
-                self.min_pair_m = min(self.min_pair_m, d)
-                pair = (a, b)
-                if d < COLLISION_M and pair not in self.in_contact:
-                    self.in_contact.add(pair)
-                    self.collisions += 1
-                    self.publish(self.keys.event, Event(
-                        kind="collision", t_s=self.t_s, robots=[a, b],
-                        detail={"distance_m": round(d, 4), "x_m": round((pa.x_m + pb.x_m) / 2, 3),
-                                "y_m": round((pa.y_m + pb.y_m) / 2, 3)}))
-                elif d >= COLLISION_M:
-                    self.in_contact.discard(pair)
+    # ---- the clock and the relay --------------------------------------------------------
 
     def window(self) -> int:
-        """Lockstep: how many ticks from this one every robot can step at once, told in
-        one ``RobotTick`` (``steps``), because none of them would hear anything in
-        between: no robot within another's reach (plus ``RELAY_MARGIN_M``) before the
-        last of them, even both driving straight at each other at top speed; none can
-        become parked (done: it would be one more robot to plan around); nobody else
-        takes part (no operator, tracker, command or right of way on its way, no
-        auction to run). What each would have heard tick by tick is then only the
-        parked robots, which stand still: the game is the one it steps tick by tick
-        (``--lookahead 1``), faster, as conservative parallel simulators look ahead."""
+        """Lockstep: how many ticks from this one every robot steps at once, told in one
+        ``RobotTick`` (``steps``; :func:`swarm.lockstep.window`). 1 while anybody else
+        takes part (an operator, the tracker, a command or right of way on its way, an
+        auction to run), and with ``--lookahead 1``."""
         o = self.options
-        if o.mode != "lockstep" or o.lookahead == 1 or self.seq == 0 or self.orphans or \
-                self.rows or self.alive_others - {"recorder"}:
+        if o.mode != "lockstep" or o.lookahead == 1 or self.seq == 0 or self.orphans \
+                or self.rows or self.alive_others - {"recorder"}:
             return 1
-        step_m = TOP_SPEED_MPS * o.dt_s
         most = min(o.lookahead, int(round((o.max_sim_time_s - self.t_s) / o.dt_s)) + 1)
-        if "recorder" in o.wait_for and "recorder" in self.alive_others:
-            # no robot steps further ahead of what the recorder has on disk than the world
-            # may go one tick at a time
-            most = min(most, self.acks.get("recorder", -1) + self.recorder_slack() - self.seq + 1)
-        states = []
-        for s in self.robots.values():
-            st = s.state
-            if s.lost or not s.alive or st is None or st.seq != self.seq - 1 or s.commands \
-                    or st.pose is None or st.reach_m is None or st.tracked:
-                return 1
-            states.append((s, st))
-        for s, st in states:
-            todo = [p for p in s.assigned if p not in st.visited]
-            if todo and todo != [st.goal]:
-                continue  # more than one point to go: it cannot be done in the window
-            if todo and not st.goal:
-                return 1  # its last point is still to take up
-            if todo:  # on its way to its last point: done when it is there
-                most = min(most, int((st.remaining_m - REACHED_M) / step_m))
-        if len(states) > 1 and most > 1:
-            reach = np.array([st.reach_m or 0.0 for _, st in states]) + RELAY_MARGIN_M
-            done = np.array([st.mode == "done" for _, st in states])
-            gap = _distances([st.pose for _, st in states]) \
-                - np.maximum(reach[:, None], reach[None, :])
-            gap[done[:, None] & done[None, :]] = np.inf  # two parked robots: nothing to hear
-            np.fill_diagonal(gap, np.inf)
-            # tick k + n hears the states of k + n - 1: closer by 2 steps a tick since k - 1
-            most = min(most, int(gap.min() / (2 * step_m)) + 1 if gap.min() > 0 else 1)
-        return max(1, most)
+        # no robot steps further ahead of what the recorder has on disk than the world
+        # may go one tick at a time
+        recorder = self.barrier.recorder_ticks(self.seq)
+        if recorder is not None:
+            most = min(most, recorder)
+        return lockstep.window(list(self.robots.values()), self.seq, most, o.dt_s)
 
     def relay(self, tick: Tick, steps: int = 1) -> None:
         """Send each robot its tick (:class:`RobotTick`) with the states of the robots
-        it can meet: those within its reach (``RobotState.reach_m`` plus
-        ``RELAY_MARGIN_M``) and, unless it is parked itself with no point left to go to
-        (it plans no more; a point the auction gives it later comes with them again),
-        every parked one (done or lost: the planner routes around them wherever they
-        are); all of them when its reach is unbounded or not known (no pose yet; a
-        policy swap among its commands, whose new policy's reach its next state
-        tells). A policy decides from robots within its reach
-        only (``Policy.reach_m``), so it misses nobody; with them go the right-of-way
-        messages and commands for it and the tracker's poses, so the robot steps on
-        what the world had when it sent the tick, in order, and a lockstep game stays
-        exact."""
+        it can meet (:func:`swarm.relay.audience`), the right-of-way messages and
+        commands for it and the tracker's poses, so the robot steps on what the world
+        had when it sent the tick, in order, and a lockstep game stays exact."""
         rows, self.rows = self.rows, {}
-        with_state = [(s, s.state) for s in self.robots.values() if s.state is not None]
-        known = [s for s, _ in with_state]
-        everyone = list(range(len(known)))
-        chosen: dict[int, list[int]] = {}
-        if known:
-            reach = np.array([math.inf if s.swapping or st.pose is None or st.reach_m is None
-                              else st.reach_m + RELAY_MARGIN_M for s, st in with_state])
-            parked = np.array([s.lost or st.pose is None or st.mode == "done"
-                               for s, st in with_state])
-            plans = np.array([not (s.lost or (st.mode == "done"
-                                              and set(s.assigned) <= set(st.visited)))
-                              for s, st in with_state])
-            near = _distances([st.pose for _, st in with_state]) <= reach[:, None]
-            near |= (parked[None, :] & plans[:, None]) | np.isinf(reach)[:, None]
-            np.fill_diagonal(near, False)
-            chosen = {id(s): np.flatnonzero(row).tolist() for s, row in zip(known, near)}
         lost = [r for r, s in self.robots.items() if s.lost]
         tick_raw = msgspec.Raw(encode(tick))
-        for robot, me in self.robots.items():
-            others = [known[k] for k in chosen.get(id(me), everyone)]
+        hears = audience(list(self.robots.values()))
+        for (robot, me), others in zip(self.robots.items(), hears, strict=True):
             commands, me.commands, me.swapping = me.commands, [], False
             self.publish(self.keys.relay(robot), encode_robot_tick(
                 tick_raw, [o.payload for o in others], rows.get(robot, []), commands,
                 [r.tracked for r in (me, *others) if r.tracked is not None], me.assigned, lost,
                 steps))
 
-    def _clock_on(self, later: list[Tick], last: int) -> bool:
-        """In a window: publish each later tick of the clock once the one before is
-        reported (so the recorder's report of a tick means what it says); True once
-        the last is."""
-        while later and self.reported(later[0].seq - 1):
-            self.publish(self.keys.clock, later.pop(0))
-        return not later and self.reported(last)
-
-    def mission_complete(self) -> bool:
-        return set(self.points) <= self.visited()
+    # ---- the game -----------------------------------------------------------------------
 
     def run(self) -> dict[str, Any] | None:
         """Play the game; its summary, or None when stopped before it started."""
         o = self.options
-        expected = len(self.robots)
-        started_wait = time.monotonic()
-        if not self.pump(lambda: len(self.live()) == expected and
-                         all(w in self.alive_others for w in o.wait_for), STARTUP_TIMEOUT_S):
-            missing = [r for r in self.robots if r not in self.live()] + \
-                [w for w in o.wait_for if w not in self.alive_others]
-            if self.stop.is_set():  # stopped, not timed out: no game, nothing to report
-                log.info("stopped after %.1f s, before the game started (waiting for %s)",
-                         time.monotonic() - started_wait, ", ".join(missing))
-                return None
-            raise TimeoutError(f"waited {STARTUP_TIMEOUT_S:.0f} s for {', '.join(missing)} "
-                               f"to join the game")
+        log.info("waiting for %s", " ".join([*self.robots, *o.wait_for]))
+        if not self._team_joined():
+            return None
         self.allocate()
         started = time.monotonic()
         complete = False
         while not self.stop.is_set():
-            first = Tick.nth(self.seq, o.dt_s, o.mode)
-            self.t_s = first.t_s
-            if o.mode == "realtime":
-                late_s = time.monotonic() - (started + self.seq * o.dt_s / o.speed)
-                self.max_late_s = max(self.max_late_s, late_s)
-                if late_s > 0.5 * o.dt_s / o.speed:
-                    self.late_ticks += 1
-                    log.info("tick %d sent %.0f ms late", self.seq, 1000 * late_s)
-            steps = self.window()
-            log.debug("tick %d: window of %d", self.seq, steps)
-            ticks = [first] + [Tick.nth(self.seq + n, o.dt_s, o.mode) for n in range(1, steps)]
-            self.publish(self.keys.clock, first)
-            self.relay(first, steps)
-            last = ticks[-1].seq
-            self.history = {} if steps > 1 else None
-            later = ticks[1:]  # a window's clock goes on as its ticks are reported
-            if o.mode == "lockstep":
-                if not self.pump(functools.partial(self._clock_on, later, last),
-                                 BARRIER_TIMEOUT_S):
-                    for r, s in self.robots.items():
-                        if not self._answered(s, last):
-                            self._lose(r, f"no state for tick {last} in "
-                                          f"{BARRIER_TIMEOUT_S:.0f} s")
-                    for tick in later:
-                        self.publish(self.keys.clock, tick)
-            else:
-                due = started + (self.seq + 1) * o.dt_s / o.speed
-                self.pump(lambda: False, max(0.0, due - time.monotonic()))
-            for tick in ticks:  # judged tick by tick, as if stepped one at a time
-                self.seq, self.t_s = tick.seq, tick.t_s
-                if self.history is not None:
-                    for robot, pose in self.history.get(tick.seq, {}).items():
-                        self.robots[robot].judged = pose
-                self.referee()
-            self.history = None
+            ticks = self._send(started)
+            self._wait_for_reports(ticks, started)
+            self._judge(ticks)
             if self.orphans:
                 orphans, self.orphans = self.orphans, []
-                self.auction(orphans)
-            if self.mission_complete():
-                complete = True
+                self.auctioneer.auction(orphans)
+            complete = self.mission_complete()
+            if complete:
                 self.publish(self.keys.event, Event(kind="mission_complete", t_s=self.t_s))
-                break
-            if self.t_s >= o.max_sim_time_s or not self.live():
+            if complete or self.t_s >= o.max_sim_time_s or not self.live():
                 break
             self.seq += 1
-        wall = time.monotonic() - started
-        summary = self.summary(complete, wall)
+        summary = self.summary(complete, time.monotonic() - started)
         self.publish(self.keys.event, Event(kind="game_end", t_s=self.t_s, detail=summary))
         return summary
 
+    def _team_joined(self) -> bool:
+        """Wait for every robot and every process of ``--wait-for``: True once they are
+        up, False when stopped first; a time-out raises."""
+        started_wait = time.monotonic()
+        if self.pump(lambda: len(self.live()) == len(self.robots) and
+                     not self.barrier.absent(), STARTUP_TIMEOUT_S):
+            return True
+        missing = [r for r in self.robots if r not in self.live()] + self.barrier.absent()
+        if self.stop.is_set():  # stopped, not timed out: no game, nothing to report
+            log.info("stopped after %.1f s, before the game started (waiting for %s)",
+                     time.monotonic() - started_wait, ", ".join(missing))
+            return False
+        raise TimeoutError(f"waited {STARTUP_TIMEOUT_S:.0f} s for {', '.join(missing)} "
+                           f"to join the game")
+
+    def _send(self, started: float) -> list[Tick]:
+        """This step's ticks (a window of them in lockstep): the first goes out on the
+        clock and, relayed, to every robot with how many to step."""
+        o = self.options
+        first = Tick.nth(self.seq, o.dt_s, o.mode)
+        self.t_s = first.t_s
+        if o.mode == "realtime":
+            self._note_lateness(started)
+        steps = self.window()
+        log.debug("tick %d: window of %d", self.seq, steps)
+        ticks = [first] + [Tick.nth(self.seq + n, o.dt_s, o.mode) for n in range(1, steps)]
+        self.publish(self.keys.clock, first)
+        self.relay(first, steps)
+        return ticks
+
+    def _note_lateness(self, started: float) -> None:
+        """Realtime: how late this tick goes out, against the wall clock."""
+        o = self.options
+        late_s = time.monotonic() - (started + self.seq * o.dt_s / o.speed)
+        self.max_late_s = max(self.max_late_s, late_s)
+        if late_s > 0.5 * o.dt_s / o.speed:
+            self.late_ticks += 1
+            log.debug("tick %d sent %.0f ms late", self.seq, 1000 * late_s)
+
+    def _wait_for_reports(self, ticks: list[Tick], started: float) -> None:
+        """Lockstep: until every robot and process reported the last of ``ticks``, the
+        clock going on tick by tick as they do; a robot that does not report in
+        ``BARRIER_TIMEOUT_S`` is lost. Realtime: until the next tick is due."""
+        o = self.options
+        self.referee.open_window(len(ticks))
+        if o.mode != "lockstep":
+            due = started + (self.seq + 1) * o.dt_s / o.speed
+            self.pump(lambda: False, max(0.0, due - time.monotonic()))
+            return
+        later, last = ticks[1:], ticks[-1].seq  # a window's clock goes on as it is reported
+        send = functools.partial(self.publish, self.keys.clock)
+        if self.pump(functools.partial(self.barrier.clock_on, later, last, send),
+                     BARRIER_TIMEOUT_S):
+            return
+        for robot in self.barrier.unanswered(last):
+            self._lose(robot, f"no state for tick {last} in {BARRIER_TIMEOUT_S:.0f} s")
+        for tick in later:
+            send(tick)
+
+    def _judge(self, ticks: list[Tick]) -> None:
+        """The referee's verdict on each tick, as if the game stepped one at a time."""
+        for tick in ticks:
+            self.seq, self.t_s = tick.seq, tick.t_s
+            for event in self.referee.judge(tick):
+                self.publish(self.keys.event, event)
+        self.referee.close_window()
+
+    # ---- the summary --------------------------------------------------------------------
+
     def summary(self, complete: bool, wall_s: float) -> dict[str, Any]:
-        robots = {}
-        for r in sorted(self.robots, key=robot_order):
-            s = self.robots[r].state
-            robots[r] = {
-                "policy": s.policy if s else "",
-                "visited": list(s.visited) if s else [],
-                "pauses": s.pauses if s else 0,
-                "pause_time_s": round(s.pause_time_s, 3) if s else 0.0,
-                "average_pause_s": round(s.pause_time_s / s.pauses, 3) if s and s.pauses else 0.0,
-                "pauses_by": dict(sorted(s.pauses_by.items())) if s else {},
-                "path_length_m": round(s.path_length_m, 3) if s else 0.0,
-                "lost": self.robots[r].lost,
-                "dropped": s.dropped if s else 0,
-                "late_inputs": s.late_inputs if s else 0,
-            }
         summary: dict[str, Any] = {
             "config": self.game.name, "seed": self.options.seed, "mode": self.options.mode,
             "mission_complete": complete, "sim_time_s": round(self.t_s, 3),
             "wall_time_s": round(wall_s, 3),
             "realtime_factor": round(self.t_s / wall_s, 2) if wall_s > 0 else None,
-            "collisions": self.collisions,
-            "referee": self.options.referee if self.options.referee == "truth" else
-            f"pose ({', '.join(sorted(self.referee_sources)) or 'none seen'})",
-            "min_pair_distance_m": round(self.min_pair_m, 4) if self.min_pair_m < math.inf
-            else None,
-            "robots": robots,
+            **self.referee.verdict(),
+            "robots": {r: _robot_summary(self.robots[r])
+                       for r in sorted(self.robots, key=robot_order)},
             "dropped": {"world": self.drops.total},
         }
         if self.options.mode == "realtime":
             summary["late_ticks"] = self.late_ticks
             summary["max_tick_lateness_s"] = round(self.max_late_s, 4)
+        return summary | self._processes_summary()
+
+    def _processes_summary(self) -> dict[str, Any]:
+        """What the tracker, the recorder and the operators reported last."""
+        summary: dict[str, Any] = {}
         if self.tracker is not None:
             summary["tracker"] = {"frames": self.tracker.frames,
                                   "rms_error_m": self.tracker.rms_error_m,
@@ -543,10 +462,42 @@ class World:
         return summary
 
 
-def _distances(poses: list[Pose | None]) -> np.ndarray:
-    """Every pair's distance (m); NaN where a pose is not known."""
-    xy = np.array([(p.x_m, p.y_m) if p is not None else (np.nan, np.nan) for p in poses])
-    return np.hypot(xy[:, None, 0] - xy[None, :, 0], xy[:, None, 1] - xy[None, :, 1])
+def _robot_summary(robot: _Robot) -> dict[str, Any]:
+    """A robot's row of the summary, from its last state (zeros if it sent none)."""
+    s = robot.state
+    if s is None:
+        return {"policy": "", "visited": [], "pauses": 0, "pause_time_s": 0.0,
+                "average_pause_s": 0.0, "pauses_by": {}, "path_length_m": 0.0,
+                "lost": robot.lost, "dropped": 0, "late_inputs": 0}
+    return {
+        "policy": s.policy,
+        "visited": list(s.visited),
+        "pauses": s.pauses,
+        "pause_time_s": round(s.pause_time_s, 3),
+        "average_pause_s": round(s.pause_time_s / s.pauses, 3) if s.pauses else 0.0,
+        "pauses_by": dict(sorted(s.pauses_by.items())),
+        "path_length_m": round(s.path_length_m, 3),
+        "lost": robot.lost,
+        "dropped": s.dropped,
+        "late_inputs": s.late_inputs,
+    }
+
+
+def format_summary(s: dict[str, Any]) -> str:
+    """The summary as a person reads it: a line of the game, a row per robot."""
+    closest = s["min_pair_distance_m"]
+    lines = [f"game {s['config']} seed {s['seed']} ({s['mode']}): mission "
+             f"{'complete' if s['mission_complete'] else 'NOT complete'} in {s['sim_time_s']} "
+             f"sim s, {s['wall_time_s']} wall s (x{s['realtime_factor']}); collisions "
+             f"{s['collisions']}; closest pair "
+             + ("- (one robot)" if closest is None else f"{closest} m"),
+             f"{'robot':6} {'pid':>7} {'policy':14} {'visited':24} {'pauses':>6} "
+             f"{'paused s':>8} {'path m':>7}"]
+    for r, v in s["robots"].items():
+        lines.append(f"{r:6} {v.get('pid', ''):>7} {v['policy']:14} "
+                     f"{','.join(v['visited']) or '-':24} {v['pauses']:>6} "
+                     f"{v['pause_time_s']:>8.1f} {v['path_length_m']:>7.2f}")
+    return "\n".join(lines)
 
 
 def main(options: WorldOptions, bus_options: bus.BusOptions,
@@ -571,6 +522,7 @@ def main(options: WorldOptions, bus_options: bus.BusOptions,
         token = session.liveliness().declare_token(keys.alive("world", "world"))
         summary = world.run()
         if summary is not None:
+            print(format_summary(summary), flush=True)
             if options.summary:
                 FilePath(options.summary).write_text(json.dumps(summary) + "\n")
             time.sleep(0.2)  # let game_end reach everyone before the session closes
