@@ -1,8 +1,10 @@
 """The ROS 2 path: what a message costs, and whether a team of ROS 2 robots holds its rate.
 
 1. Encode + decode per message, side by side in one process: clickswarm's JSON Pose
-   (``swarm.messages``) against the ROS 2 wire's Twist (CDR + rmw_zenoh attachment) and
-   Odometry (CDR), both through rosbags, as the agent and the stand-in base use them.
+   (``swarm.messages``) against the ROS 2 wire's Twist and TwistStamped (CDR + rmw_zenoh
+   attachment; the TwistStamped stamped with the wall time, as a Jazzy ros2_control base
+   takes it) and Odometry (CDR), all through rosbags, as the agent and the stand-in base
+   use them; the TwistStamped's cost also as a ratio to the Twist's.
 2. A realtime game of N stand-in bases and N agents over the rmw_zenoh wire
    (``clickswarm play --drive ros2``): mission, collisions, late ticks (sent more than
    half a period after due), the realtime factor against the asked speed.
@@ -39,11 +41,13 @@ def codec_figures(n: int) -> None:
     def json_pose() -> object:
         return decode(Pose, encode(pose))
 
-    def cdr_twist() -> object:
-        raw = ros2.encode(ros2.twist(0.12, 0.3), ros2.TWIST)
-        att = ros2.attachment(7, time.time_ns(), gid)
-        ros2.parse_attachment(att)
-        return ros2.twist_values(ros2.decode(raw, ros2.TWIST))
+    def cdr_command(msgtype: str) -> Callable[[], object]:
+        def one() -> object:  # what the drive sends (ros2.command) and the base reads
+            raw = ros2.encode(ros2.command(msgtype, 0.12, 0.3), msgtype)
+            att = ros2.attachment(7, time.time_ns(), gid)
+            ros2.parse_attachment(att)
+            return ros2.twist_values(ros2.decode(raw, msgtype))
+        return one
 
     def cdr_odometry() -> object:
         raw = ros2.encode(ros2.odometry(time.time_ns(), 1.0, 2.0, 0.5, 0.1, 0.2), ros2.ODOMETRY)
@@ -51,14 +55,21 @@ def codec_figures(n: int) -> None:
 
     base = per_message_us(json_pose, n)
     print(f"encode+decode per message, median of 5 x {n}:")
-    print(f"  clickswarm JSON Pose          {base:8.1f} us   1.00x")
-    for name, fn in (("ROS 2 Twist + attachment", cdr_twist), ("ROS 2 Odometry", cdr_odometry)):
-        us = per_message_us(fn, n)
-        print(f"  {name:29} {us:8.1f} us  {us / base:5.2f}x")
+    print(f"  {'clickswarm JSON Pose':31} {base:8.1f} us   1.00x")
+    costs = {}
+    for name, fn in (("ROS 2 Twist + attachment", cdr_command(ros2.TWIST)),
+                     ("ROS 2 TwistStamped + attachment", cdr_command(ros2.TWIST_STAMPED)),
+                     ("ROS 2 Odometry", cdr_odometry)):
+        costs[name] = us = per_message_us(fn, n)
+        print(f"  {name:31} {us:8.1f} us  {us / base:5.2f}x")
+    ratio = costs["ROS 2 TwistStamped + attachment"] / costs["ROS 2 Twist + attachment"]
+    print(f"  the drive's command: TwistStamped costs {ratio:.2f}x a Twist")
     sizes = (len(encode(pose)), len(ros2.encode(ros2.twist(0.1, 0.2), ros2.TWIST)) + 33,
+             len(ros2.encode(ros2.command(ros2.TWIST_STAMPED, 0.1, 0.2),
+                             ros2.TWIST_STAMPED)) + 33,
              len(ros2.encode(ros2.odometry(0, 1, 2, 0.5, 0.1, 0.2), ros2.ODOMETRY)))
     print(f"  bytes on the wire: Pose {sizes[0]}, Twist+attachment {sizes[1]}, "
-          f"Odometry {sizes[2]}")
+          f"TwistStamped+attachment {sizes[2]}, Odometry {sizes[3]}")
 
 
 def game_figures(robots: int, speed: float, config: str) -> None:

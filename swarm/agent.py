@@ -12,8 +12,17 @@ Between games it takes part in the auction of interest points. It steers by a
 pose estimate (``--pose-source``: the drive's own report, sim truth or a ROS 2
 robot's odometry, or the tracker's poses) and never asks which drive it has
 (``--drive sim`` or ``ros2:NAMESPACE``, :mod:`swarm.drive`). A ROS 2 robot runs on
-wall time, so it plays realtime games; the agent stops it (zero Twist) on pause, at
+wall time, so it plays realtime games; the agent stops it (a zero command) on pause, at
 game end and when it exits.
+
+A ROS 2 base takes its commands on ``--cmd-topic`` and reports on ``--odom-topic``
+(``cmd_vel`` and ``odom`` in its namespace by default; ``diff_drive_controller/cmd_vel``
+and ``diff_drive_controller/odom`` for a ros2_control base), as Twist or TwistStamped
+(``--cmd-type``). ``auto`` reads the type from the base's own subscription token on
+rmw_zenoh; the bridge wire has none, so there ``auto`` sends Twist and says so: a
+TwistStamped base behind zenoh-bridge-ros2dds needs ``--cmd-type twist_stamped``. The
+agent waits ``ODOM_WAIT_S`` in all for the type and the odometry, and otherwise exits
+(status 2) with one line naming what it looked for.
 """
 
 from __future__ import annotations
@@ -40,6 +49,7 @@ from swarm.drive import (
     Drive,
     OdomFrame,
     PoseEstimate,
+    Ros2Drive,
     SimDrive,
     follow_velocity,
     turn_then_drive,
@@ -97,6 +107,10 @@ class AgentOptions:
     ros2_wire: str = "rmw_zenoh"
     ros2_domain: int | None = None  # None: ROS_DOMAIN_ID, else 0
     odom_origin: str | None = None  # X,Y,YAW of the odom frame; None: the start place
+    cmd_topic: str = "cmd_vel"  # relative to the namespace, or absolute
+    odom_topic: str = "odom"
+    cmd_type: str = "auto"  # auto, twist or twist_stamped
+    cmd_frame: str = "base_link"  # a TwistStamped's frame_id
 
     def __post_init__(self) -> None:
         if self.pose_source not in POSE_SOURCES:
@@ -110,6 +124,13 @@ class AgentOptions:
                              "by odom or tracker")
         if self.odom_origin is not None:
             OdomFrame.parse(self.odom_origin)
+        topics = self.base_topics()
+        if self.drive != "sim":
+            topics.check_distinct(self.ros2_wire_of())
+
+    def base_topics(self) -> ros2.BaseTopics:
+        """The topics, command type and frame of a ``ros2:NAMESPACE`` drive (checked)."""
+        return ros2.BaseTopics(self.cmd_topic, self.odom_topic, self.cmd_type, self.cmd_frame)
 
     def ros2_wire_of(self) -> ros2.Wire:
         """The ROS 2 wire of a ``ros2:NAMESPACE`` drive."""
@@ -474,31 +495,53 @@ def sim_drive(options: AgentOptions, game: GameConfig) -> SimDrive:
 
 
 @contextmanager
-def open_drive(options: AgentOptions, game: GameConfig, session: Any) -> Iterator[Drive]:
-    """The agent's body: ``sim``, or the ROS 2 base at ``ros2:NAMESPACE`` (waits for its
-    odometry; the base is stopped when the block ends, however it ends)."""
+def open_drive(options: AgentOptions, game: GameConfig,
+               session: Any) -> Iterator[tuple[Drive, str]]:
+    """The agent's body and what it is, for the log: ``sim``, or the ROS 2 base at
+    ``ros2:NAMESPACE`` (:func:`wait_for_base`; the base is stopped when the block ends,
+    however it ends)."""
     if options.drive == "sim":
-        yield sim_drive(options, game)
+        yield sim_drive(options, game), "sim"
         return
     start = game.start(options.robot)
     origin = OdomFrame.parse(options.odom_origin) if options.odom_origin else \
         OdomFrame(start.x_m, start.y_m, start.yaw_rad)
     wire = options.ros2_wire_of()
-    drive, node = ros2.connect_base(session, wire, f"clickswarm_agent_{options.robot}", origin)
+    deadline = time.monotonic() + ODOM_WAIT_S
+    drive, node, cmd = ros2.connect_base(session, wire, f"clickswarm_agent_{options.robot}",
+                                         origin, options.base_topics())
     try:
-        if not drive.wait_ready(ODOM_WAIT_S):
-            raise TimeoutError(  # an OSError: the CLI's one line and exit status 2
-                f"agent {options.robot}: no odometry on {wire.topic('odom')} within "
-                f"{ODOM_WAIT_S:.0f} s (zenoh key {wire.data_key('odom', ros2.ODOMETRY)}); is "
-                f"the robot up, in namespace {wire.namespace}, domain {wire.domain}, wire "
-                f"{wire.kind}?")
-        log.info("agent %s: driving the ROS 2 base %s (%s)", options.robot, wire.namespace,
-                 wire.kind)
-        yield drive
+        wait_for_base(options, wire, drive, cmd, deadline)
+        yield drive, f"ros2:{wire.namespace} ({cmd.msgtype.rsplit('/', 1)[1]} on {cmd.name})"
     finally:
         drive.stop()
-        time.sleep(0.05)  # the zero Twist leaves before the node's tokens go
+        time.sleep(0.05)  # the zero command leaves before the node's tokens go
         node.close()
+
+
+def wait_for_base(options: AgentOptions, wire: ros2.Wire, drive: Ros2Drive,
+                  cmd: ros2.CommandTopic, deadline: float) -> None:
+    """Until ``deadline``: the type the base takes on its command topic (at once when
+    ``--cmd-type`` gave it), then its first odometry. A base that is not up at all is
+    named by its odometry; errors are OSError or ValueError (one line, exit status 2)."""
+    try:
+        typed = cmd.resolve(max(0.0, deadline - time.monotonic()))
+    except ros2.CommandTypeError as exc:
+        raise ros2.CommandTypeError(f"agent {options.robot}: {exc}") from None
+    odom = wire.topic(options.odom_topic)
+    if not drive.wait_ready(max(0.0, deadline - time.monotonic())):
+        raise TimeoutError(  # an OSError: the CLI's one line and exit status 2
+            f"agent {options.robot}: no {ros2.ODOMETRY} on {odom} within {ODOM_WAIT_S:.0f} s "
+            f"(zenoh key {wire.data_key(options.odom_topic, ros2.ODOMETRY)}); is the robot "
+            f"up, in namespace {wire.namespace}, domain {wire.domain}, wire {wire.kind}, "
+            "with its odometry on --odom-topic?")
+    if not typed:
+        assert cmd.probe is not None
+        raise TimeoutError(
+            f"agent {options.robot}: no subscription to {cmd.name} within "
+            f"{ODOM_WAIT_S:.0f} s (liveliness key {cmd.probe.key}); expected the base to "
+            f"subscribe with {ros2.TWIST} or {ros2.TWIST_STAMPED} (its command topic: "
+            "--cmd-topic; or say its type with --cmd-type twist|twist_stamped)")
 
 
 def batch_scheduling() -> None:
@@ -521,7 +564,8 @@ def main(options: AgentOptions, bus_options: bus.BusOptions,
     stop = bus.stop_on_signals(stop)
     if options.drive == "sim" and threading.current_thread() is threading.main_thread():
         batch_scheduling()
-    with bus.open_session(bus_options) as session, open_drive(options, game, session) as drive:
+    with bus.open_session(bus_options) as session, \
+            open_drive(options, game, session) as (drive, body):
         agent = Agent(options, game, keys, drive)
         publishes, subscribes = bus_keys(keys, agent.id)
         pubs = bus.Publishers(session, publishes)
@@ -538,7 +582,8 @@ def main(options: AgentOptions, bus_options: bus.BusOptions,
         for key in subscribes:
             reactor.subscribe(key)
         token = session.liveliness().declare_token(keys.alive("agent", agent.id))
-        log.info("agent %s up (policy %s, drive %s)", agent.id, options.policy, options.drive)
+        log.info("%s up: drive %s, pose %s, policy %s", agent.id, body, options.pose_source,
+                 options.policy)
         while not reactor.wait(KEEPALIVE_S if not drive.simulated else IDLE_S):
             with reactor.locked():
                 drive.keepalive()
@@ -559,17 +604,31 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--policy", default="none", help="collision-avoidance policy spec")
     p.add_argument("--seed", type=int, default=0, help="seed for the start-pose noise")
     p.add_argument("--drive", default="sim", metavar="sim|ros2:NAMESPACE",
-                   help="the body: simulated, or a ROS 2 base's cmd_vel/odom in NAMESPACE "
-                   "(e.g. ros2:/tb1)")
+                   help="the body: simulated, or the ROS 2 base in NAMESPACE (e.g. "
+                   "ros2:/tb1), on its --cmd-topic and --odom-topic")
     p.add_argument("--pose-source", choices=POSE_SOURCES, default=None,
                    help="steer by the drive's own report (sim truth; odom: a ROS 2 robot's "
                    "odometry) or by the tracker's poses (default: sim, or odom for ros2)")
     ros2.add_wire_arguments(p)
     p.add_argument("--odom-origin", metavar="X,Y,YAW",
                    help="arena pose of the robot's odom frame (default: its start place)")
+    p.add_argument("--cmd-topic", default="cmd_vel", metavar="TOPIC",
+                   help="the base's command topic, relative to its namespace or absolute "
+                   "(default cmd_vel; diff_drive_controller/cmd_vel for ros2_control)")
+    p.add_argument("--odom-topic", default="odom", metavar="TOPIC",
+                   help="the base's odometry topic, as --cmd-topic (default odom; "
+                   "diff_drive_controller/odom for ros2_control)")
+    p.add_argument("--cmd-type", default="auto", metavar="|".join(ros2.CMD_TYPES),
+                   help="the command type the base takes: Twist (Humble), TwistStamped "
+                   "(ros2_control on Jazzy and later), or auto: the type of the base's own "
+                   "subscription on the rmw_zenoh wire; the bridge wire has no such token, "
+                   "there auto sends Twist (a TwistStamped base: twist_stamped)")
+    p.add_argument("--cmd-frame", default="base_link", metavar="FRAME",
+                   help="the frame_id of a TwistStamped (default base_link)")
     bus.add_bus_arguments(p)
     p.set_defaults(func=lambda a: main(
         AgentOptions(a.id, a.config, a.robots, a.policy, a.seed,
                      a.pose_source or ("sim" if a.drive == "sim" else "odom"), a.drive,
-                     a.ros2_wire, a.ros2_domain, a.odom_origin),
+                     a.ros2_wire, a.ros2_domain, a.odom_origin, a.cmd_topic, a.odom_topic,
+                     a.cmd_type, a.cmd_frame),
         bus.BusOptions.from_args(a)))

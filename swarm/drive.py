@@ -9,12 +9,13 @@ where the body is (:meth:`Drive.state`, arena frame).
 - ``SimDrive`` is an ideal unicycle integrated exactly over one tick; it is also the
   ground truth the referee and the synthetic camera renderer use.
 - ``Ros2Drive`` is a ROS 2 differential base seen through two functions, one that
-  sends a Twist and one that is called with each Odometry (the wire is
-  :mod:`swarm.ros2`). Odometry is in the robot's ``odom`` frame, whose origin in the
-  arena (:class:`OdomFrame`) is the robot's start place. Safety as ROS bases expect:
-  commands clamped to the game's speed and turn rate, a zero Twist on stop (pause,
-  game end, agent exit), and the command re-sent every ``REPUBLISH_S`` while moving,
-  so a base's 0.5 s cmd_vel watchdog never fires while its agent lives.
+  sends a command (a Twist or TwistStamped, whichever the base takes) and one that is
+  called with each Odometry (the wire is :mod:`swarm.ros2`). Odometry is in the robot's
+  ``odom`` frame, whose origin in the arena (:class:`OdomFrame`) is the robot's start
+  place. Safety as ROS bases expect: commands clamped to the game's speed and turn rate,
+  a zero command on stop (pause, game end, agent exit), and the command re-sent every
+  ``REPUBLISH_S`` while moving, so a base's 0.5 s cmd_vel watchdog never fires while its
+  agent lives.
 """
 
 from __future__ import annotations
@@ -177,7 +178,7 @@ ZERO_REPEAT_S = 0.5  # after a stop, the zero Twist goes on this long, then the 
 
 
 class Ros2Drive:
-    """A ROS 2 differential base: ``send(v, w)`` puts a Twist on its ``cmd_vel``;
+    """A ROS 2 differential base: ``send(v, w)`` puts a command on its command topic;
     :meth:`on_odometry` takes each Odometry (odom frame; called on the wire's thread)."""
 
     simulated = False

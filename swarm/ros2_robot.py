@@ -1,11 +1,24 @@
 """``clickswarm ros2-robot``: a stand-in ROS 2 differential-drive base.
 
 It knows nothing of clickswarm: it speaks only the ROS 2 wire (:mod:`swarm.ros2`), as a
-TurtleBot's or any ros2_control base's driver does. It takes ``geometry_msgs/Twist`` on
-``<ns>/cmd_vel``, follows it under acceleration limits (a unicycle: forward speed and
-turn rate), publishes ``nav_msgs/Odometry`` on ``<ns>/odom`` at 30 Hz in its ``odom``
-frame (zero where it started), and stops at once when no ``cmd_vel`` came for 0.5 s
+TurtleBot's or any ros2_control base's driver does. It takes commands of one type,
+``--cmd-type twist`` (``geometry_msgs/msg/Twist``, a Humble base) or ``twist_stamped``
+(``TwistStamped``, ros2_control's diff_drive_controller on Jazzy), on ``--cmd-topic``
+(default ``<ns>/cmd_vel``), and declares that type in its subscription token, as
+rmw_zenoh does, so an agent on ``--cmd-type auto`` finds it. It follows them under
+acceleration limits (a unicycle: forward speed and turn rate), publishes
+``nav_msgs/Odometry`` on ``--odom-topic`` (default ``<ns>/odom``) at 30 Hz in its
+``odom`` frame (zero where it started), and stops at once when no command came for 0.5 s
 (the usual base watchdog), so a robot whose agent died does not drive on.
+
+Commands of the other type it counts and never acts on, as a real base would not hear
+them: on rmw_zenoh they are on another data key (type and hash are in it), which it
+listens to without a token, so the ROS graph shows only the type it takes; on the bridge
+wire both types share one key, and one of the other type fails to decode as its own and
+is counted with the malformed (a DDS reader behind the bridge drops it too). At exit it
+logs its counts (INFO) and, with ``--stats FILE``, writes them as JSON: a contract for
+tests and launchers, where the log line is worded for people and hidden at the default
+log level.
 
 It runs on wall time; ``--speed S`` runs its clock S times faster, to match a world
 played at ``--speed S``. The game configuration and robot id give its limits and, for
@@ -15,11 +28,14 @@ the log, where in the arena it stands; it reads nothing else of the game.
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import math
+import os
 import threading
 import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from swarm import bus, ros2
@@ -88,10 +104,27 @@ class RobotOptions:
     wire: str = "rmw_zenoh"
     domain: int | None = None
     speed: float = 1.0
+    cmd_topic: str = "cmd_vel"  # relative to the namespace, or absolute
+    odom_topic: str = "odom"
+    cmd_type: str = "twist"  # twist or twist_stamped: the one type it takes
+    stats: str | None = None  # a JSON file of its counts, written at exit
 
     def __post_init__(self) -> None:
         if not 0.0 < self.speed <= 100.0:
             raise ValueError(f"--speed {self.speed}: expected 0 < speed <= 100")
+        ros2.topic_name(self.cmd_topic, "--cmd-topic")
+        ros2.topic_name(self.odom_topic, "--odom-topic")
+        ros2.check_cmd_type(self.cmd_type, "--cmd-type", tuple(ros2.COMMAND_TYPES))
+        if self.stats is not None and not Path(self.stats).parent.is_dir():
+            raise ValueError(f"--stats {self.stats}: no such directory "
+                             f"{Path(self.stats).parent}")
+
+
+def write_stats(path: str, stats: dict[str, Any]) -> None:
+    """Whole or not at all: a reader never sees half a file."""
+    tmp = Path(f"{path}.tmp")
+    tmp.write_text(json.dumps(stats) + "\n")
+    os.replace(tmp, path)
 
 
 def main(options: RobotOptions, bus_options: bus.BusOptions,
@@ -99,32 +132,44 @@ def main(options: RobotOptions, bus_options: bus.BusOptions,
     game = load_game(options.config, options.robots)
     start = game.start(options.robot, "--robot")
     wire = ros2.Wire(options.wire, options.domain, options.namespace)
+    ros2.BaseTopics(options.cmd_topic, options.odom_topic).check_distinct(wire)
+    msgtype = ros2.COMMAND_TYPES[options.cmd_type]
+    (other,) = set(ros2.COMMAND_TYPES.values()) - {msgtype}
+    short = msgtype.rsplit("/", 1)[1]
     base = DiffDriveBase()
     lock = threading.Lock()
-    counts = {"cmd_vel": 0, "dropped": 0}
+    counts = {"commands": 0, "other_type": 0, "dropped": 0}
     stop = bus.stop_on_signals(stop)
 
-    def on_cmd_vel(msg: Any) -> None:
+    def on_command(msg: Any) -> None:
         try:
             v, w = ros2.twist_values(msg)
             with lock:
                 base.command(v, w, time.monotonic())
-                counts["cmd_vel"] += 1
+                counts["commands"] += 1
         except ValueError as exc:
             on_malformed(str(exc))
+
+    def on_other_type(msg: Any) -> None:  # counted, never acted on
+        with lock:
+            counts["other_type"] += 1
 
     def on_malformed(reason: str) -> None:
         with lock:
             counts["dropped"] += 1
-        log.debug("ros2-robot %s: dropped a cmd_vel: %s", wire.namespace, reason)
+        log.debug("ros2-robot %s: dropped a command: %s", wire.namespace, reason)
 
     with bus.open_session(bus_options) as session:
         node = ros2.Node(session, wire, "diff_drive_base")
-        odom = node.publisher("odom", ros2.ODOMETRY)
-        node.subscribe("cmd_vel", ros2.TWIST, on_cmd_vel, on_malformed)
-        log.info("ros2-robot %s up (%s, domain %d) at %s's start place (%.2f, %.2f) of %s",
-                 wire.namespace, wire.kind, wire.domain, options.robot, start.x_m, start.y_m,
-                 game.name)
+        odom = node.publisher(options.odom_topic, ros2.ODOMETRY)
+        node.subscribe(options.cmd_topic, msgtype, on_command, on_malformed)
+        if wire.kind == "rmw_zenoh":  # another key: heard, not advertised
+            node.subscribe(options.cmd_topic, other, on_other_type, on_malformed,
+                           advertise=False)
+        log.info("ros2-robot %s up (%s, domain %d): %s on %s, odometry on %s, at %s's start "
+                 "place (%.2f, %.2f) of %s", wire.namespace, wire.kind, wire.domain, short,
+                 wire.topic(options.cmd_topic), wire.topic(options.odom_topic), options.robot,
+                 start.x_m, start.y_m, game.name)
         period = 1.0 / ODOM_HZ
         last = next_at = time.monotonic()
         try:
@@ -139,14 +184,22 @@ def main(options: RobotOptions, bus_options: bus.BusOptions,
                 stop.wait(max(0.0, next_at - time.monotonic()))
         finally:
             node.close()
-    log.info("ros2-robot %s: %d cmd_vel, %d dropped, %d watchdog stops", wire.namespace,
-             counts["cmd_vel"], counts["dropped"], base.watchdog_stops)
+    log.info("ros2-robot %s: %d %s (%s), %d of another type ignored, %d dropped, "
+             "%d watchdog stops", wire.namespace, counts["commands"], options.cmd_topic, short,
+             counts["other_type"], counts["dropped"], base.watchdog_stops)
+    if options.stats:
+        write_stats(options.stats, {
+            "namespace": wire.namespace, "wire": wire.kind,
+            "cmd_topic": wire.topic(options.cmd_topic), "cmd_type": msgtype,
+            "odom_topic": wire.topic(options.odom_topic), **counts,
+            "watchdog_stops": base.watchdog_stops,
+            "x_m": base.x_m, "y_m": base.y_m, "yaw_rad": base.yaw_rad})
     return 0
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("ros2-robot", help="a stand-in ROS 2 differential-drive base "
-                       "(Twist on cmd_vel in, Odometry on odom out)")
+                       "(Twist or TwistStamped on cmd_vel in, Odometry on odom out)")
     p.add_argument("--namespace", default="/tb1", help="the robot's ROS namespace")
     p.add_argument("--config", default="A", help="game configuration (for its start place "
                    "and limits)")
@@ -155,7 +208,19 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     ros2.add_wire_arguments(p)
     p.add_argument("--speed", type=float, default=1.0,
                    help="run the base's clock this many times faster than the wall")
+    p.add_argument("--cmd-topic", default="cmd_vel", metavar="TOPIC",
+                   help="its command topic, relative to the namespace or absolute (default "
+                   "cmd_vel; diff_drive_controller/cmd_vel as ros2_control has it)")
+    p.add_argument("--odom-topic", default="odom", metavar="TOPIC",
+                   help="its odometry topic, as --cmd-topic (default odom)")
+    p.add_argument("--cmd-type", default="twist", metavar="twist|twist_stamped",
+                   help="the one command type it takes: Twist (a Humble base, the default) "
+                   "or TwistStamped (ros2_control's diff_drive_controller on Jazzy)")
+    p.add_argument("--stats", metavar="FILE",
+                   help="write its counts (commands, of another type, dropped, watchdog "
+                   "stops) and final pose as JSON at exit")
     bus.add_bus_arguments(p)
     p.set_defaults(func=lambda a: main(
         RobotOptions(a.namespace, a.config, a.robot, a.robots, a.ros2_wire, a.ros2_domain,
-                     a.speed), bus.BusOptions.from_args(a)))
+                     a.speed, a.cmd_topic, a.odom_topic, a.cmd_type, a.stats),
+        bus.BusOptions.from_args(a)))
