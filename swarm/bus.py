@@ -17,6 +17,7 @@ import logging
 import queue
 import re
 import signal
+import socket
 import threading
 import time
 from collections.abc import Callable, Iterable
@@ -42,6 +43,12 @@ RECONNECT_MS = 1000
 # zenoh's default (DATA) gives the game its own queue on every link, so bulk or
 # foreign traffic at the default priority cannot crowd it out of the router
 GAME_PRIORITY = zenoh.Priority.INTERACTIVE_HIGH
+# where the README tells how to give a session credentials (user/password, TLS)
+HOSTS_SECTION = "README: 'Running the processes by hand, on one or several hosts'"
+NOTHING_ANSWERED = ("nothing answered there (start one with `clickswarm router`, or give the "
+                    "game's bus with --connect: `play` prints it)")
+# how long a refused session's endpoint is given to accept a plain TCP connection
+ANSWER_TIMEOUT_S = 1.0
 # batches a link may queue at that priority (zenoh's default is 2, its maximum 16):
 # when a flooded consumer's socket is full, each burst of the game takes a batch,
 # and a message finding no free batch within 1 ms is dropped
@@ -85,7 +92,7 @@ def make_config(options: BusOptions, mode: str = "client") -> zenoh.Config:
         try:
             conf = zenoh.Config.from_file(str(path))
         except Exception as exc:  # zenoh raises its own error type
-            raise ValueError(f"zenoh config {path}: {exc}") from None
+            raise ValueError(f"zenoh config {path}: {_one_line(str(exc))}") from None
     else:
         conf = zenoh.Config()
     conf.insert_json5("mode", json.dumps(mode))
@@ -105,13 +112,11 @@ def make_config(options: BusOptions, mode: str = "client") -> zenoh.Config:
     connect = list(options.connect)
     if not connect and mode == "client" and not options.zenoh_config:
         connect = [DEFAULT_ENDPOINT]
-    if connect:
-        conf.insert_json5("connect/endpoints", json.dumps(connect))
+    _set_endpoints(conf, "connect", connect)
     listen = list(options.listen)
     if not listen and mode == "router" and not options.zenoh_config:
         listen = [DEFAULT_ENDPOINT]
-    if listen:
-        conf.insert_json5("listen/endpoints", json.dumps(listen))
+    _set_endpoints(conf, "listen", listen)
     if mode == "router":
         # messages that cannot be dropped (declarations, liveliness) wait this long for a
         # dead link's queue before the router closes that link, instead of zenoh's 5 s
@@ -121,6 +126,38 @@ def make_config(options: BusOptions, mode: str = "client") -> zenoh.Config:
     if mode == "client":
         conf.insert_json5("connect/timeout_ms", "5000")
     return conf
+
+
+def _one_line(text: str) -> str:
+    """A zenoh error on one line: without zenoh's source-file location, the excerpt of a
+    bad JSON5 file (its position and reason kept), runs of white space."""
+    text = re.sub(r"\s+at \S+\.rs:\d+\.?", "", text.strip())
+    syntax = re.search(r"-->\s*(\d+):(\d+).*?=\s*(.+)$", text, re.DOTALL)
+    field = re.search(r'msg: "(.*)", location: Some\(Location \{ line: (\d+), column: (\d+)',
+                      text)
+    if syntax:  # pest's layout: ' --> 1:1', the offending line, '= expected ...'
+        text = f"line {syntax[1]}, column {syntax[2]}: {syntax[3]}"
+    elif field:  # serde's: 'JSON error: Message { msg: "...", location: Some(...) }'
+        text = f"line {field[2]}, column {field[3]}: {field[1]}"
+    return " ".join(text.split())
+
+
+def _set_endpoints(conf: zenoh.Config, section: str, endpoints: list[str]) -> None:
+    if not endpoints:
+        return
+    try:
+        conf.insert_json5(f"{section}/endpoints", json.dumps(endpoints))
+    except zenoh.ZError:
+        raise ValueError(f"--{section} {' '.join(endpoints)}: expected endpoints such as "
+                         f"{DEFAULT_ENDPOINT} (<protocol>/<address>:<port>)") from None
+
+
+def endpoints(conf: zenoh.Config, section: str) -> list[str]:
+    """The ``connect`` or ``listen`` endpoints of ``conf``, of every mode."""
+    found = json.loads(conf.get_json(f"{section}/endpoints")) or []
+    if isinstance(found, dict):  # per mode: {"router": [...], "peer": [...]}
+        found = [e for mode in found.values() for e in mode or []]
+    return [str(e) for e in found]
 
 
 def _is_local(endpoint: str) -> bool:
@@ -141,10 +178,7 @@ def exposure_warning(conf: zenoh.Config) -> str | None:
     """Why a router listening with ``conf`` lets anyone who reaches it read the team and
     command its robots (None when it listens on loopback only, or checks who connects:
     user/password authentication, or TLS with client certificates)."""
-    endpoints = json.loads(conf.get_json("listen/endpoints")) or []
-    if isinstance(endpoints, dict):  # per mode: {"router": [...], "peer": [...]}
-        endpoints = [e for mode in endpoints.values() for e in mode or []]
-    exposed = [e for e in endpoints if not _is_local(e)]
+    exposed = [e for e in endpoints(conf, "listen") if not _is_local(e)]
     if not exposed or json.loads(conf.get_json("transport/auth/usrpwd")).get("dictionary_file"):
         return None
     tls = [e for e in exposed if e.startswith(("tls/", "quic/"))]
@@ -154,8 +188,7 @@ def exposure_warning(conf: zenoh.Config) -> str | None:
     what = ("TLS without client certificates (enable_mtls) nor user/password authentication"
             if len(tls) == len(exposed) else "neither user/password authentication nor TLS")
     return (f"listening on {', '.join(exposed)} with {what}: anyone who reaches this host "
-            "can read the team's messages and command its robots (README: 'Running the "
-            "processes by hand, on one or several hosts')")
+            f"can read the team's messages and command its robots ({HOSTS_SECTION})")
 
 
 def set_on_signals(event: threading.Event) -> dict[int, Any]:
@@ -196,13 +229,49 @@ def open_session(options: BusOptions, mode: str = "client") -> zenoh.Session:
     try:
         return zenoh.open(conf)
     except Exception as exc:
-        where = ", ".join(options.listen if mode == "router" and options.listen
-                          else options.connect) or DEFAULT_ENDPOINT
-        why = re.sub(r"\s+at \S+\.rs:\d+\.?", "", str(exc).strip())  # zenoh's source line
+        why = _one_line(str(exc))
         if "Unable to connect" in why:
-            why = ("nothing answered there (start one with `clickswarm router`, or give the "
-                   "game's bus with --connect: `play` prints it)")
-        raise ConnectionError(f"cannot open a zenoh {mode} session ({where}): {why}") from None
+            why = _not_connected(endpoints(conf, "connect"), options.zenoh_config)
+        where = ", ".join(endpoints(conf, "listen" if mode == "router" else "connect"))
+        raise ConnectionError(f"cannot open a zenoh {mode} session ({where or 'no endpoint'}): "
+                              f"{why}") from None
+
+
+def _not_connected(tried: list[str], zenoh_config: str | None) -> str:
+    """Why a client session could not connect to any of ``tried``. zenoh says the same
+    ("Unable to connect to any of [...]. Timeout!") whether nothing listens there or a
+    router answered and refused the session (user/password it does not take, a client
+    without the team's CA or certificate): a router answered if a plain TCP connection
+    to one of the endpoints is accepted."""
+    answered = next((e for e in tried if _accepts_tcp(e)), None)
+    if answered is None:
+        return NOTHING_ANSWERED
+    given = ("give them with --zenoh-config FILE" if zenoh_config is None else
+             f"--zenoh-config {zenoh_config} does not give ones it takes")
+    return (f"a router answered at {answered} but refused the session: it asks for "
+            f"credentials (user/password or TLS); {given} ({HOSTS_SECTION})")
+
+
+def _accepts_tcp(endpoint: str, timeout_s: float = ANSWER_TIMEOUT_S) -> bool:
+    """Something accepts a TCP connection at a ``tcp/`` or ``tls/`` endpoint's host:port
+    (``tcp/127.0.0.1:7447``, ``tls/localhost:7447#...``, ``tcp/[::1]:7447``)."""
+    proto, _, address = endpoint.partition("/")
+    if proto not in ("tcp", "tls"):
+        return False
+    host, _, port = re.split(r"[?#]", address, maxsplit=1)[0].rpartition(":")
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
+            return True
+    except (OSError, ValueError):  # refused, timed out, no such host, no port
+        return False
+
+
+def probe_session(options: BusOptions) -> None:
+    """Open a client session with ``options`` and close it: a launcher's check, before it
+    starts any process, that the bus it was told to join takes its sessions (a
+    ConnectionError of one line, :func:`open_session`, if not)."""
+    with open_session(options):
+        pass
 
 
 class Keys:

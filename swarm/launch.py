@@ -2,7 +2,9 @@
 
 It checks every flag first (:func:`check`: a child's own checks would only fail
 after processes started), starts the world, which is also the game's zenoh
-router, on a free loopback port (or joins ``--router``), prints where the bus is
+router, on a free loopback port (or joins ``--connect``, once a session of its own
+got in: a router that refuses it is one line, not a child's crash; every child gets
+``--zenoh-config``), prints where the bus is
 and how to listen in, then one agent process per robot (and, on request, the
 tracker, an operator and the recorder), each with the
 ``spawn`` start method, logs one line per process it starts (the console's URL
@@ -19,7 +21,9 @@ import dataclasses
 import json
 import logging
 import multiprocessing as mp
+import os
 import re
+import shlex
 import signal
 import sys
 import tempfile
@@ -29,10 +33,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from swarm import policies, ros2
+from swarm import bus, policies, ros2
 from swarm.arena import load_game
 from swarm.host import die_with_parent, free_port, http_ok, port_free, wait_port
-from swarm.world import LOOKAHEAD_TICKS
+from swarm.world import LOOKAHEAD_TICKS, format_summary
 
 log = logging.getLogger(__name__)
 
@@ -52,11 +56,16 @@ class _LastLine:
         return getattr(self.stream, name)
 
 
-def _child(argv: list[str], last_line: str | None = None) -> None:
+def _child(argv: list[str], last_line: str | None = None, stdout: bool = True) -> None:
     """Entry point of every child: die with the parent, then run the CLI; on an error exit,
-    leave the last line it wrote to stderr in the file ``last_line`` for the launcher."""
+    leave the last line it wrote to stderr in the file ``last_line`` for the launcher.
+    Without ``stdout`` what it prints there is dropped (the world's summary: the
+    launcher prints its own)."""
     die_with_parent()
     from swarm import cli
+
+    if not stdout:
+        sys.stdout = open(os.devnull, "w")  # the process's own, until it ends
 
     err = _LastLine(sys.stderr)
     sys.stderr = err  # type: ignore[assignment]
@@ -86,7 +95,8 @@ class Children:
 
     def start(self, role: str, ident: str, argv: list[str]) -> Any:
         proc = mp.get_context("spawn").Process(
-            target=_child, args=(argv, self._last_line(role, ident)), name=f"{role}-{ident}",
+            target=_child, args=(argv, self._last_line(role, ident), role != "world"),
+            name=f"{role}-{ident}",
             daemon=False)
         proc.start()
         self.procs.append((role, ident, proc))
@@ -138,7 +148,8 @@ class PlayOptions:
     max_sim_time_s: float = 600.0
     dt_s: float = 0.1
     session: str = "default"
-    router: str | None = None  # an endpoint: join that router instead of starting one
+    connect: str | None = None  # an endpoint: join that router instead of starting one
+    zenoh_config: str | None = None  # every child's --zenoh-config (the world's too)
     record: str | None = None  # .rrd file
     viewer: str | None = None  # spawn or URL (without record: recorded to a temporary file)
     tracker: str | None = None  # a tracker --source, e.g. synthetic
@@ -161,6 +172,7 @@ def check(o: PlayOptions) -> dict[str, str]:
     game = load_game(o.config, o.robots)
     ids = [r.id for r in game.robots]
     team = policies.parse_team(o.policy, ids)
+    bus.make_config(bus_options(o))  # a bad --connect or --zenoh-config
     WorldOptions(o.config, o.robots, o.mode, o.dt_s, o.max_sim_time_s, o.seed, speed=o.speed,
                  lookahead=o.lookahead)
     if o.operator == "web":
@@ -187,7 +199,7 @@ def check(o: PlayOptions) -> dict[str, str]:
         raise ValueError("viewer 'web' is served by the play command; here pass the URL "
                          "of a running viewer (swarm.webviewer.serve() gives one)")
     if o.record or o.viewer:  # without --record, a viewer's game goes to a temporary file
-        from swarm.recorder import check_output
+        from swarm.recording.recorder import check_output
 
         check_output(o.record or "game.rrd", o.viewer, "--record")
     if o.drive not in ("sim", "ros2"):
@@ -204,19 +216,31 @@ def check(o: PlayOptions) -> dict[str, str]:
     return team
 
 
-def listen_in(endpoint: str, session: str) -> str:
+def bus_options(o: PlayOptions) -> bus.BusOptions:
+    """The bus every child of the game connects to (``--connect`` if given)."""
+    return bus.BusOptions(connect=(o.connect,) if o.connect else (),
+                          zenoh_config=o.zenoh_config, session=o.session)
+
+
+def listen_in(endpoint: str, session: str, zenoh_config: str | None = None) -> str:
     """The line that says where the game's bus is and how to listen in from another shell."""
-    flags = f"--connect {endpoint}" + ("" if session == "default" else f" --session {session}")
+    flags = f"--connect {endpoint}" + ("" if session == "default" else f" --session {session}") \
+        + ("" if zenoh_config is None else f" --zenoh-config {shlex.quote(zenoh_config)}")
     return (f"clickswarm: bus {endpoint} session {session} (listen in: clickswarm echo "
             f"'robot/*/state' {flags})")
 
 
 def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
-    """Run one game; return its summary (with each robot's pid)."""
+    """Run one game; return its summary (with each robot's pid). With ``o.connect``, a bus
+    that cannot be joined (nothing answers, or the router refuses the session) is a
+    ConnectionError before any child starts."""
     team = check(o)
+    if o.connect:
+        bus.probe_session(bus_options(o))
     ros2_flags = [] if o.drive != "ros2" else ["--ros2-wire", o.ros2_wire] + \
         (["--ros2-domain", str(o.ros2_domain)] if o.ros2_domain is not None else [])
-    common = ["--session", o.session]
+    common = ["--session", o.session,
+              *(["--zenoh-config", o.zenoh_config] if o.zenoh_config else [])]
     flags = ["-v"] * verbose
     previous = signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
     with tempfile.TemporaryDirectory(prefix="clickswarm-") as tmp:
@@ -227,8 +251,8 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
             # a game with a bus of its own: the world is its router, so a tick goes from
             # the world straight to each agent and its state straight back (two hops,
             # not four through a router process in between)
-            port = free_port() if o.router is None else None
-            endpoint = o.router or f"tcp/127.0.0.1:{port}"
+            port = free_port() if o.connect is None else None
+            endpoint = o.connect or f"tcp/127.0.0.1:{port}"
             connect = ["--connect", endpoint, *common]
             game_args = ["--config", o.config] + (["--robots", str(o.robots)] if o.robots else [])
             wait_for = (["recorder"] if record else []) + (["tracker"] if o.tracker else []) + \
@@ -244,7 +268,7 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
                 *(["--referee", "pose"] if o.drive == "ros2" else [])])
             if port is not None:
                 wait_port(port)
-            print(listen_in(endpoint, o.session), file=sys.stderr, flush=True)
+            print(listen_in(endpoint, o.session, o.zenoh_config), file=sys.stderr, flush=True)
             if record:
                 children.start("recorder", "recorder", [
                     *flags, "record", "--out", record, "--config", o.config, *connect,
@@ -318,29 +342,16 @@ def comparable(summary: dict[str, Any]) -> dict[str, Any]:
     return s
 
 
-def format_summary(s: dict[str, Any]) -> str:
-    closest = s["min_pair_distance_m"]
-    lines = [f"game {s['config']} seed {s['seed']} ({s['mode']}): mission "
-             f"{'complete' if s['mission_complete'] else 'NOT complete'} in {s['sim_time_s']} "
-             f"sim s, {s['wall_time_s']} wall s (x{s['realtime_factor']}); collisions "
-             f"{s['collisions']}; closest pair "
-             + ("- (one robot)" if closest is None else f"{closest} m"),
-             f"{'robot':6} {'pid':>7} {'policy':14} {'visited':24} {'pauses':>6} "
-             f"{'paused s':>8} {'path m':>7}"]
-    for r, v in s["robots"].items():
-        lines.append(f"{r:6} {v.get('pid', ''):>7} {v['policy']:14} "
-                     f"{','.join(v['visited']) or '-':24} {v['pauses']:>6} "
-                     f"{v['pause_time_s']:>8.1f} {v['path_length_m']:>7.2f}")
-    return "\n".join(lines)
-
-
 def _play_command(args: argparse.Namespace) -> int:
     mode = args.mode or ("realtime" if args.drive == "ros2" else "lockstep")
-    options = PlayOptions(args.config, args.robots, args.policy, args.seed, mode,
-                          args.max_sim_time, args.dt, args.session, args.router, args.record,
-                          args.viewer, args.tracker, args.tracker_scale, args.operator,
-                          args.port, args.mined, args.speed, args.drive, args.ros2_wire,
-                          args.ros2_domain, args.lookahead)
+    options = PlayOptions(
+        config=args.config, robots=args.robots, policy=args.policy, seed=args.seed, mode=mode,
+        max_sim_time_s=args.max_sim_time, dt_s=args.dt, session=args.session,
+        connect=args.connect, zenoh_config=args.zenoh_config, record=args.record,
+        viewer=args.viewer, tracker=args.tracker, tracker_scale=args.tracker_scale,
+        operator=args.operator, port=args.port, mined=args.mined, speed=args.speed,
+        drive=args.drive, ros2_wire=args.ros2_wire, ros2_domain=args.ros2_domain,
+        lookahead=args.lookahead)
     if options.viewer == "web":
         return _play_with_web_viewer(args, options)
     return _play_and_print(args, options)
@@ -377,6 +388,25 @@ def _play_with_web_viewer(args: argparse.Namespace, options: PlayOptions) -> int
         return status
 
 
+def add_join_arguments(parser: argparse.ArgumentParser, starts: str, *aliases: str) -> None:
+    """``--connect`` and ``--zenoh-config`` of a command that starts a game's processes
+    (``play``, ``study``): what every one of them gets; ``starts`` names the bus the
+    command starts without ``--connect``."""
+    group = parser.add_argument_group("bus")
+    group.add_argument("--connect", *aliases, dest="connect", metavar="ENDPOINT",
+                       help=f"join the router at ENDPOINT (e.g. tcp/127.0.0.1:7447, "
+                       f"tls/HOST:7447) instead of starting {starts}; every process connects "
+                       "there")
+    group.add_argument("--zenoh-config", metavar="FILE",
+                       help="zenoh configuration (JSON5) every process opens its session "
+                       "with: a client's credentials, transport/auth/usrpwd user and password, "
+                       "or transport/link/tls root_ca_certificate (with enable_mtls also "
+                       "connect_private_key, connect_certificate). Without --connect, the "
+                       "bus started here (tcp on loopback) is opened with it too, as its "
+                       "router: the file then also holds usrpwd's dictionary_file (TLS "
+                       f"settings apply to tls/ endpoints only). {bus.HOSTS_SECTION}")
+
+
 def add_commands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("play", help="run one game: router, world and one process per robot")
     p.add_argument("--config", default="A", help="game configuration: A, C, D, intersect, "
@@ -397,8 +427,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="lockstep: step robots that cannot meet up to this many ticks at once "
                    f"(default {LOOKAHEAD_TICKS}; 1: one tick at a time; the game is the same)")
     p.add_argument("--session", default="default", help="session name on the bus")
-    p.add_argument("--router", metavar="ENDPOINT",
-                   help="join this router instead of starting one (e.g. tcp/127.0.0.1:7447)")
+    add_join_arguments(p, "a bus of its own, the world its router", "--router")
     p.add_argument("--record", metavar="FILE.rrd", help="record the game with rerun")
     p.add_argument("--viewer", metavar="spawn|web|URL", help="also stream the game to a rerun "
                    "viewer: spawn one, serve rerun's web viewer on 127.0.0.1 (web: prints its "

@@ -83,7 +83,7 @@ def _spray(endpoint: str, stop: threading.Event, counts: dict) -> None:
 
 def test_malformed_payloads_are_dropped_and_counted(router):
     options = dict(config="A", policy="fixed", seed=2, operator="scripted:ranger")
-    clean = game(router=router, session="clean", **options)
+    clean = game(connect=router, session="clean", **options)
     # three sprayers, each on its own session at zenoh's default priority: with the
     # game at that priority and zenoh's default queues, half of such games changed
     stop, counts = threading.Event(), [{} for _ in range(SPRAYERS)]
@@ -91,7 +91,7 @@ def test_malformed_payloads_are_dropped_and_counted(router):
     for t in sprayers:
         t.start()
     try:
-        dirty = game(router=router, **options)
+        dirty = game(connect=router, **options)
     finally:
         stop.set()
         for t in sprayers:

@@ -87,11 +87,31 @@ def test_the_bus_line_says_how_to_listen_in(realtime_play):
     ({"policy": "r1=psychic"}, "policy 'psychic': unknown"),
     ({"record": "game.txt"}, "--record game.txt: expected a .rrd file name"),
     ({"operator": "web", "port": 70000}, "--port 70000: expected 1-65535"),
+    ({"connect": "localhost:7447"}, "--connect localhost:7447: expected endpoints such as "
+                                    "tcp/127.0.0.1:7447 (<protocol>/<address>:<port>)"),
+    ({"zenoh_config": "no/such.json5"}, "zenoh config no/such.json5: no such file"),
 ])
 def test_flags_only_a_child_checked_are_checked_first(flags, says):
     with pytest.raises(ValueError) as err:
         check(PlayOptions(config="intersect", **flags))
     assert str(err.value).startswith(says)
+
+
+def test_a_zenoh_config_zenoh_cannot_read_is_one_line(tmp_path):
+    bad = tmp_path / "team.json5"
+    bad.write_text('{transport: {auth: {usrpwd: {user: "robot", pasword: "x"}}}}')
+    with pytest.raises(ValueError) as err:
+        check(PlayOptions(config="intersect", zenoh_config=str(bad)))
+    assert str(err.value).startswith(f"zenoh config {bad}: line 1, column ")
+    assert "unknown field `pasword`" in str(err.value) and "\n" not in str(err.value)
+
+
+def test_router_is_the_old_name_of_connect():
+    from swarm import cli
+
+    for flag in ("--connect", "--router"):
+        args = cli.build_parser("play").parse_args(["play", flag, "tcp/127.0.0.1:7447"])
+        assert args.connect == "tcp/127.0.0.1:7447"
 
 
 def test_a_console_port_in_use_is_refused_first():

@@ -163,7 +163,7 @@ def test_fixed_meeting_on_the_bus_lower_cost_moves_first(router):
     with bus.open_session(bus.BusOptions(connect=(router,))) as session:
         listen = Listener(session, keys, ["robot/*/row", "robot/*/truth"])
         time.sleep(0.3)
-        s = game(config="intersect", policy="fixed", seed=3, router=router)
+        s = game(config="intersect", policy="fixed", seed=3, connect=router)
         listen.close()
     assert s["collisions"] == 0
     claims = [m for m in listen.of(messages.RightOfWay) if m.kind == "claim"]
@@ -212,7 +212,7 @@ def test_set_policy_command_swaps_next_tick(router):
         time.sleep(0.3)
         t = threading.Thread(target=swap)
         t.start()
-        s = game(config="A", policy="none", seed=1, router=router, mode="realtime",
+        s = game(config="A", policy="none", seed=1, connect=router, mode="realtime",
                  max_sim_time_s=5.0)
         t.join(5)
         listen.close()

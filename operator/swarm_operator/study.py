@@ -8,7 +8,9 @@ up at one URL for the whole series (the page never reloads): it shows the
 player's name, "game k of N" and a start button, and each game starts when the
 player presses it. Every Command carries the player's name in ``issued_by``.
 Game k is played by the launcher (:func:`swarm.launch.play`) on a router the
-study keeps for all its games, and recorded to ``OUT/NAME/<config>-<k>.rrd``.
+study keeps for all its games (or the one ``--connect`` names, joined with
+``--zenoh-config`` as every process of the study is), and recorded to
+``OUT/NAME/<config>-<k>.rrd``.
 At the end the player's games are mined (``mine --by-operator``; a game without a click is
 skipped and listed in the report)
 into ``OUT/NAME/`` (report.md, policy.json, range.png, train.arff) and the
@@ -28,9 +30,12 @@ import signal
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from swarm.bus import BusOptions
 
 log = logging.getLogger(__name__)
 
@@ -145,7 +150,7 @@ def mine(study: Study) -> tuple[Path | None, str]:
 class _Console:
     """The console of the whole series, served on a thread of its own."""
 
-    def __init__(self, study: Study, endpoint: str, port: int) -> None:
+    def __init__(self, study: Study, options: BusOptions, port: int) -> None:
         from swarm import bus
         from swarm.arena import load_game
         from swarm_operator import web
@@ -161,7 +166,6 @@ class _Console:
         self.console.show_study(study.status())
         self.console.on_start = self._on_start
         robots = sorted({r.id for g in self.games for r in g.robots})
-        options = bus.BusOptions(connect=(endpoint,), session=SESSION)
         self.thread = threading.Thread(target=self._serve, daemon=True,
                                        args=(web.serve, options, port, robots))
 
@@ -220,8 +224,10 @@ class _Console:
 
 
 def main(study: Study, speed: float = 1.0, port: int = 8080, max_sim_time_s: float = 600.0,
-         verbose: int = 0) -> int:
-    """Run the series: one router and one console for all games; mine at the end."""
+         verbose: int = 0, connect: str | None = None, zenoh_config: str | None = None) -> int:
+    """Run the series: one router (its own, or the one at ``connect``) and one console for
+    all games; mine at the end. Every process opens its session with ``zenoh_config``."""
+    from swarm import bus
     from swarm.arena import load_game
     from swarm.host import free_port, wait_port
     from swarm.launch import Children, PlayOptions, play
@@ -232,30 +238,38 @@ def main(study: Study, speed: float = 1.0, port: int = 8080, max_sim_time_s: flo
         raise ValueError(f"--speed {speed}: expected a positive number")
     if not 0 < port < 65536:
         raise ValueError(f"--port {port}: expected 1-65535")
+    options = bus.BusOptions(connect=(connect,) if connect else (), zenoh_config=zenoh_config,
+                             session=SESSION)
+    bus.make_config(options)  # a bad --connect or --zenoh-config
+    if connect:
+        bus.probe_session(options)  # a router that refuses the study: one line, now
     (study.out / study.player).mkdir(parents=True, exist_ok=True)
     children = Children()
     previous = signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
     console = None
     try:
-        router_port = free_port()
-        endpoint = f"tcp/127.0.0.1:{router_port}"
-        children.start("router", "router", [*["-v"] * verbose, "router", "--listen", endpoint,
-                                            "--session", SESSION])
-        wait_port(router_port)
-        console = _Console(study, endpoint, port)
+        endpoint = connect
+        if endpoint is None:
+            router_port = free_port()
+            endpoint = f"tcp/127.0.0.1:{router_port}"
+            children.start("router", "router", [
+                *["-v"] * verbose, "router", "--listen", endpoint, "--session", SESSION,
+                *(["--zenoh-config", zenoh_config] if zenoh_config else [])])
+            wait_port(router_port)
+        console = _Console(study, replace(options, connect=(endpoint,)), port)
         url = console.open()
         print(f"clickswarm study: player {study.player}, {study.games} game(s) of "
               f"{','.join(study.configs)}: open {url}", flush=True)
         while len(study.played) < study.games:
             console.wait_start()
             k = study.k
-            options = PlayOptions(config=study.config(k), policy="none", seed=k,
-                                  mode="realtime", speed=speed, max_sim_time_s=max_sim_time_s,
-                                  session=SESSION, router=endpoint,
-                                  record=str(study.recording(k)))
+            game = PlayOptions(config=study.config(k), policy="none", seed=k, mode="realtime",
+                               speed=speed, max_sim_time_s=max_sim_time_s, session=SESSION,
+                               connect=endpoint, zenoh_config=zenoh_config,
+                               record=str(study.recording(k)))
             try:
-                summary = play(options, verbose)
-            except (RuntimeError, TimeoutError) as exc:
+                summary = play(game, verbose)
+            except (RuntimeError, TimeoutError, ConnectionError) as exc:
                 log.warning("game %d: %s", k, exc)
                 console.update(lambda s, e=exc: s.failed(str(e)))
                 continue
@@ -280,7 +294,8 @@ def _study_command(args: argparse.Namespace) -> int:
     study = Study(args.player, tuple(c.strip() for c in args.configs.split(",")), args.games,
                   args.out)
     try:
-        return main(study, args.speed, args.port, args.max_sim_time, args.verbose)
+        return main(study, args.speed, args.port, args.max_sim_time, args.verbose,
+                    args.connect, args.zenoh_config)
     except KeyboardInterrupt:
         print(f"clickswarm study: interrupted after {len(study.played)} game(s); their "
               f"recordings are in {study.out / study.player}", file=sys.stderr)
@@ -288,6 +303,8 @@ def _study_command(args: argparse.Namespace) -> int:
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
+    from swarm.launch import add_join_arguments
+
     p = sub.add_parser("study", help="a person's series of console games, recorded and mined",
                        description="Play a series of realtime games in the web console as "
                        "PLAYER (one start button per game), record each to "
@@ -306,4 +323,5 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", type=int, default=8080, help="console port (default 8080)")
     p.add_argument("--max-sim-time", type=float, default=600.0,
                    help="end a game at S sim s (default 600)")
+    add_join_arguments(p, "a router of its own")
     p.set_defaults(func=_study_command)
