@@ -29,11 +29,15 @@ import sys
 import tempfile
 import time
 import traceback
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import msgspec
+
 from swarm import bus, policies, ros2
+from swarm import team as team_file
 from swarm.arena import load_game
 from swarm.host import die_with_parent, free_port, http_ok, port_free, wait_port
 from swarm.world import LOOKAHEAD_TICKS, format_summary
@@ -140,19 +144,24 @@ class Children:
 
 @dataclass(frozen=True)
 class PlayOptions:
+    """One game as ``play`` runs it: each field is a ``play`` flag of the same name (and
+    a key of a team file, :mod:`swarm.team`); the defaults here are the only ones."""
+
     config: str = "A"
     robots: int | None = None
     policy: str = "none"
     seed: int = 0
-    mode: str = "lockstep"
+    mode: str = ""  # lockstep or realtime; "": realtime when a robot is a ROS 2 base
     max_sim_time_s: float = 600.0
     dt_s: float = 0.1
     session: str = "default"
     connect: str | None = None  # an endpoint: join that router instead of starting one
+    listen: str | None = None  # the game's own router (the world) listens here
     zenoh_config: str | None = None  # every child's --zenoh-config (the world's too)
     record: str | None = None  # .rrd file
     viewer: str | None = None  # spawn or URL (without record: recorded to a temporary file)
     tracker: str | None = None  # a tracker --source, e.g. synthetic
+    tracker_grid: str | None = None  # the tracker's camera grid file (None: built in)
     tracker_scale: float = 0.5
     operator: str | None = None  # web or scripted:NAME
     port: int = 8080
@@ -162,6 +171,21 @@ class PlayOptions:
     ros2_wire: str = "rmw_zenoh"
     ros2_domain: int | None = None
     lookahead: int = LOOKAHEAD_TICKS  # lockstep: ticks at most in one window (world --lookahead)
+    # the agent flags of the robots a team file names (the others: simulated, or stand-ins)
+    agents: Mapping[str, team_file.Robot] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not self.mode:
+            object.__setattr__(self, "mode", "realtime" if self.real_robots() or
+                               self.drive == "ros2" else "lockstep")
+
+    def real_robots(self) -> list[str]:
+        """The robots the team file drives on a ROS 2 base of its own (no stand-in)."""
+        return [r for r, a in self.agents.items() if a.drive.startswith("ros2:")]
+
+    def ros2(self) -> bool:
+        """Some robot is a ROS 2 base (a stand-in, or a real one of the team file)."""
+        return self.drive == "ros2" or bool(self.real_robots())
 
 
 def check(o: PlayOptions) -> dict[str, str]:
@@ -172,7 +196,14 @@ def check(o: PlayOptions) -> dict[str, str]:
     game = load_game(o.config, o.robots)
     ids = [r.id for r in game.robots]
     team = policies.parse_team(o.policy, ids)
+    team.update(check_agents(o, ids))
     bus.make_config(bus_options(o))  # a bad --connect or --zenoh-config
+    if o.listen is not None:
+        if o.connect:
+            raise ValueError(f"--listen {o.listen} with --connect {o.connect}: the game "
+                             "either has a bus of its own (--listen) or joins one (--connect)")
+        bus.make_config(bus.BusOptions(listen=(o.listen,), zenoh_config=o.zenoh_config),
+                        "router")
     WorldOptions(o.config, o.robots, o.mode, o.dt_s, o.max_sim_time_s, o.seed, speed=o.speed,
                  lookahead=o.lookahead)
     if o.operator == "web":
@@ -204,16 +235,64 @@ def check(o: PlayOptions) -> dict[str, str]:
         check_output(o.record or "game.rrd", o.viewer, "--record")
     if o.drive not in ("sim", "ros2"):
         raise ValueError(f"--drive {o.drive}: expected sim or ros2")
-    if o.drive == "ros2":
+    if o.ros2():
+        which = "--drive ros2" if o.drive == "ros2" else \
+            f"robot {', '.join(o.real_robots())} on a ROS 2 base"
         if o.mode != "realtime":
-            raise ValueError("--drive ros2: ROS 2 robots run on wall time; play with "
+            raise ValueError(f"{which}: ROS 2 robots run on wall time; play with "
                              "--mode realtime")
         if o.tracker == "synthetic":
-            raise ValueError("--drive ros2 --tracker synthetic: the synthetic camera draws "
+            raise ValueError(f"{which} with --tracker synthetic: the synthetic camera draws "
                              "sim truth, which ROS 2 robots do not have; use video:PATH or "
                              "device:N")
         ros2.Wire(o.ros2_wire, o.ros2_domain)
     return team
+
+
+def check_agents(o: PlayOptions, ids: list[str]) -> dict[str, str]:
+    """The robots a team file names, checked as their agents will check them; returns the
+    policies of those that have one of their own. ValueError names the robot's table."""
+    own = {}
+    for robot, flags in o.agents.items():
+        try:
+            if robot not in ids:
+                raise ValueError(f"no such robot in game {o.config} ({', '.join(ids)})")
+            if flags.policy is not None:
+                own[robot] = policies.parse_team(flags.policy, [robot])[robot]
+            agent_options(robot, o, flags)
+        except ValueError as exc:
+            raise ValueError(f"[robots.{robot}]: {exc}") from None
+    return own
+
+
+def agent_options(robot: str, o: PlayOptions, flags: team_file.Robot) -> list[str]:
+    """The agent flags of a robot the team file names, checked as the agent checks them."""
+    from swarm.agent import AgentOptions
+
+    given = {f.name: getattr(flags, f.name) for f in msgspec.structs.fields(flags)
+             if f.name != "policy" and getattr(flags, f.name) is not None}
+    if "pose_source" not in given:
+        given["pose_source"] = "tracker" if o.tracker else \
+            "sim" if flags.drive == "sim" else "odom"
+    AgentOptions(robot, **given)
+    return [arg for name, value in given.items()
+            for arg in (f"--{name.replace('_', '-')}", str(value))]
+
+
+def own_bus(o: PlayOptions) -> tuple[str | None, str, int | None]:
+    """Where the game's bus is: what the world listens on (None: it joins ``--connect``),
+    the endpoint every other process connects to (loopback for a wildcard address), and
+    the port to wait for (a free loopback one unless ``--listen`` names one)."""
+    if o.connect:
+        return None, o.connect, None
+    if o.listen is None:
+        port = free_port()
+        return f"tcp/127.0.0.1:{port}", f"tcp/127.0.0.1:{port}", port
+    proto, _, address = o.listen.partition("/")
+    host, _, port_text = address.rpartition(":")
+    here = "127.0.0.1" if host in ("0.0.0.0", "[::]", "") else host
+    wait = here == "127.0.0.1" and proto in ("tcp", "tls") and port_text.isdigit()
+    return o.listen, f"{proto}/{here}:{port_text}", int(port_text) if wait else None
 
 
 def bus_options(o: PlayOptions) -> bus.BusOptions:
@@ -241,7 +320,7 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
         (["--ros2-domain", str(o.ros2_domain)] if o.ros2_domain is not None else [])
     common = ["--session", o.session,
               *(["--zenoh-config", o.zenoh_config] if o.zenoh_config else [])]
-    flags = ["-v"] * verbose
+    flags = ["-q"] if verbose < 0 else ["-v"] * verbose
     previous = signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
     with tempfile.TemporaryDirectory(prefix="clickswarm-") as tmp:
         children = Children(Path(tmp))
@@ -251,8 +330,7 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
             # a game with a bus of its own: the world is its router, so a tick goes from
             # the world straight to each agent and its state straight back (two hops,
             # not four through a router process in between)
-            port = free_port() if o.connect is None else None
-            endpoint = o.connect or f"tcp/127.0.0.1:{port}"
+            listen, endpoint, port = own_bus(o)
             connect = ["--connect", endpoint, *common]
             game_args = ["--config", o.config] + (["--robots", str(o.robots)] if o.robots else [])
             wait_for = (["recorder"] if record else []) + (["tracker"] if o.tracker else []) + \
@@ -263,9 +341,9 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
                 "--dt", str(o.dt_s), "--max-sim-time", str(o.max_sim_time_s),
                 "--summary", str(summary_file), "--speed", str(o.speed),
                 "--lookahead", str(o.lookahead),
-                *(connect if port is None else ["--listen", endpoint, *common]),
+                *(connect if listen is None else ["--listen", listen, *common]),
                 *(f"--wait-for={w}" for w in wait_for),
-                *(["--referee", "pose"] if o.drive == "ros2" else [])])
+                *(["--referee", "pose"] if o.ros2() else [])])
             if port is not None:
                 wait_port(port)
             print(listen_in(endpoint, o.session, o.zenoh_config), file=sys.stderr, flush=True)
@@ -276,7 +354,8 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
             if o.tracker:
                 children.start("tracker", "tracker", [
                     *flags, "tracker", "--source", o.tracker, "--config", o.config,
-                    "--seed", str(o.seed), "--scale", str(o.tracker_scale), *connect])
+                    "--seed", str(o.seed), "--scale", str(o.tracker_scale),
+                    *(["--grid", o.tracker_grid] if o.tracker_grid else []), *connect])
             if o.operator == "web":
                 children.start("operator", "web", [
                     *flags, "operator", "--port", str(o.port), *game_args,
@@ -289,15 +368,17 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
             pids = {}
             pose_source = ["--pose-source", "tracker"] if o.tracker else []
             for robot in team:
-                drive: list[str] = []
-                if o.drive == "ros2":
+                body = pose_source
+                if robot in o.agents:  # the team file says what it is
+                    body = agent_options(robot, o, o.agents[robot])
+                elif o.drive == "ros2":
                     children.start("ros2-robot", robot, [
                         *flags, "ros2-robot", "--namespace", f"/{robot}", *game_args,
                         "--robot", robot, "--speed", str(o.speed), *ros2_flags, *connect])
-                    drive = ["--drive", f"ros2:/{robot}", *ros2_flags]
+                    body = [*pose_source, "--drive", f"ros2:/{robot}", *ros2_flags]
                 pids[robot] = children.start("agent", robot, [
                     *flags, "agent", "--id", robot, *game_args, "--policy", team[robot],
-                    "--seed", str(o.seed), *pose_source, *drive, *connect]).pid
+                    "--seed", str(o.seed), *body, *connect]).pid
             if o.operator == "web":
                 url = f"http://127.0.0.1:{o.port}/"
                 wait_until(lambda: http_ok(url), children, f"the console at {url}")
@@ -342,16 +423,43 @@ def comparable(summary: dict[str, Any]) -> dict[str, Any]:
     return s
 
 
+DEFAULTS = PlayOptions()
+FIELDS = {f.name for f in dataclasses.fields(PlayOptions)}
+
+
+def options_of(args: argparse.Namespace) -> PlayOptions:
+    """The game the command line asks for: the team file's keys (``--team``), then the
+    flags given on the command line over them, then :class:`PlayOptions`' defaults."""
+    given = {k: v for k, v in vars(args).items() if k in FIELDS}
+    if not getattr(args, "team", None):
+        return PlayOptions(**given)
+    options = PlayOptions(**{**team_options(team_file.load(args.team)), **given})
+    try:
+        check_agents(options, [r.id for r in load_game(options.config, options.robots).robots])
+    except ValueError as exc:
+        raise ValueError(f"team file {args.team}: {exc}") from None
+    return options
+
+
+def team_options(t: team_file.Team) -> dict[str, Any]:
+    """A team file as :class:`PlayOptions` fields (the keys it gives)."""
+    keys: dict[str, Any] = {
+        "config": t.config, "robots": t.team_size, "policy": t.policy, "mode": t.mode,
+        "seed": t.seed, "speed": t.speed, "max_sim_time_s": t.max_sim_time,
+        "connect": t.bus.connect, "listen": t.bus.listen, "zenoh_config": t.bus.zenoh_config,
+        "session": t.bus.session, "agents": t.robots}
+    if t.tracker is not None:
+        keys.update(tracker=t.tracker.source, tracker_grid=t.tracker.grid,
+                    tracker_scale=t.tracker.scale)
+    if t.recorder is not None:
+        keys.update(record=t.recorder.out, viewer=t.recorder.viewer)
+    if t.operator is not None:
+        keys.update(operator=t.operator.kind, port=t.operator.port, mined=t.operator.mined)
+    return {k: v for k, v in keys.items() if v is not None}
+
+
 def _play_command(args: argparse.Namespace) -> int:
-    mode = args.mode or ("realtime" if args.drive == "ros2" else "lockstep")
-    options = PlayOptions(
-        config=args.config, robots=args.robots, policy=args.policy, seed=args.seed, mode=mode,
-        max_sim_time_s=args.max_sim_time, dt_s=args.dt, session=args.session,
-        connect=args.connect, zenoh_config=args.zenoh_config, record=args.record,
-        viewer=args.viewer, tracker=args.tracker, tracker_scale=args.tracker_scale,
-        operator=args.operator, port=args.port, mined=args.mined, speed=args.speed,
-        drive=args.drive, ros2_wire=args.ros2_wire, ros2_domain=args.ros2_domain,
-        lookahead=args.lookahead)
+    options = options_of(args)
     if options.viewer == "web":
         return _play_with_web_viewer(args, options)
     return _play_and_print(args, options)
@@ -359,7 +467,7 @@ def _play_command(args: argparse.Namespace) -> int:
 
 def _play_and_print(args: argparse.Namespace, options: PlayOptions) -> int:
     try:
-        summary = play(options, args.verbose)
+        summary = play(options, args.verbose - args.quiet)
     except KeyboardInterrupt:
         print("clickswarm play: interrupted; every process stopped", file=sys.stderr)
         return 130
@@ -367,7 +475,7 @@ def _play_and_print(args: argparse.Namespace, options: PlayOptions) -> int:
         print(f"clickswarm play: error: {exc}; every process stopped", file=sys.stderr)
         return 1
     print(format_summary(summary))
-    if args.json:
+    if getattr(args, "json", False):
         print(json.dumps(summary))
     return 0
 
@@ -408,26 +516,38 @@ def add_join_arguments(parser: argparse.ArgumentParser, starts: str, *aliases: s
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("play", help="run one game: router, world and one process per robot")
-    p.add_argument("--config", default="A", help="game configuration: A, C, D, intersect, "
-                   "close, or a TOML file")
+    """``play``'s flags carry no defaults of their own (:data:`DEFAULTS` has them): a flag
+    not given is not in the parsed arguments, so a team file's key stands unless the
+    command line gives the flag."""
+    d = DEFAULTS
+    p = sub.add_parser("play", argument_default=argparse.SUPPRESS,
+                       help="run one game: router, world and one process per robot")
+    p.add_argument("--team", metavar="FILE.toml", help="a team file: the game, the bus and "
+                   "which robot is which (examples/); flags given here override its keys")
+    p.add_argument("--config", help="game configuration: A, C, D, intersect, close, or a "
+                   f"TOML file (default {d.config})")
     p.add_argument("--robots", type=int, help="number of robots (default: the configuration's)")
-    p.add_argument("--policy", default="none",
-                   help="policy for all robots (none, fixed, ttc, mined:FILE) or "
-                   "r1=fixed,r2=ttc,... (others none)")
-    p.add_argument("--seed", type=int, default=1, help="seed for start-pose noise")
-    p.add_argument("--mode", default=None, choices=["lockstep", "realtime"],
+    p.add_argument("--policy", help="policy for all robots (none, fixed, ttc, orca, "
+                   "mined:FILE[@toggle]) or r1=fixed,r2=ttc,... (others none; "
+                   f"default {d.policy})")
+    p.add_argument("--seed", type=int, help=f"seed for start-pose noise (default {d.seed})")
+    p.add_argument("--mode", choices=["lockstep", "realtime"],
                    help="lockstep (default; reproducible, as fast as it goes) or realtime "
-                   "(default with --drive ros2)")
-    p.add_argument("--max-sim-time", type=float, default=600.0, help="end the game at S sim s")
-    p.add_argument("--dt", type=float, default=0.1, help="tick length in sim seconds")
-    p.add_argument("--speed", type=float, default=1.0,
-                   help="realtime mode: sim seconds per wall second (default 1)")
-    p.add_argument("--lookahead", type=int, default=LOOKAHEAD_TICKS, metavar="TICKS",
+                   "(default when a robot is a ROS 2 base)")
+    p.add_argument("--max-sim-time", dest="max_sim_time_s", type=float, metavar="S",
+                   help=f"end the game at S sim s (default {d.max_sim_time_s:g})")
+    p.add_argument("--dt", dest="dt_s", type=float, metavar="S",
+                   help=f"tick length in sim seconds (default {d.dt_s:g})")
+    p.add_argument("--speed", type=float,
+                   help=f"realtime mode: sim seconds per wall second (default {d.speed:g})")
+    p.add_argument("--lookahead", type=int, metavar="TICKS",
                    help="lockstep: step robots that cannot meet up to this many ticks at once "
-                   f"(default {LOOKAHEAD_TICKS}; 1: one tick at a time; the game is the same)")
-    p.add_argument("--session", default="default", help="session name on the bus")
+                   f"(default {d.lookahead}; 1: one tick at a time; the game is the same)")
+    p.add_argument("--session", help=f"session name on the bus (default {d.session})")
     add_join_arguments(p, "a bus of its own, the world its router", "--router")
+    p.add_argument("--listen", metavar="ENDPOINT", help="the game's own bus listens here "
+                   "(e.g. tcp/0.0.0.0:7447, for robots on other hosts) instead of a free "
+                   "loopback port")
     p.add_argument("--record", metavar="FILE.rrd", help="record the game with rerun")
     p.add_argument("--viewer", metavar="spawn|web|URL", help="also stream the game to a rerun "
                    "viewer: spawn one, serve rerun's web viewer on 127.0.0.1 (web: prints its "
@@ -435,15 +555,18 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    " without --record the game is recorded to a temporary file")
     p.add_argument("--tracker", metavar="SOURCE", help="steer by the camera tracker's poses: "
                    "synthetic, video:PATH or device:N")
-    p.add_argument("--tracker-scale", type=float, default=0.5,
-                   help="tracker frame scale for synthetic frames (default 0.5)")
+    p.add_argument("--tracker-grid", metavar="FILE", help="the tracker's camera grid "
+                   "(clickswarm tracker calibrate writes one; default: built in)")
+    p.add_argument("--tracker-scale", type=float,
+                   help=f"tracker frame scale for synthetic frames (default {d.tracker_scale})")
     p.add_argument("--operator", metavar="web|scripted:PERSONA",
                    help="a web console a person plays in, or a scripted player")
-    p.add_argument("--port", type=int, default=8080, help="web console port (default 8080)")
+    p.add_argument("--port", type=int, help=f"web console port (default {d.port})")
     p.add_argument("--mined", metavar="FILE", help="policy file for the console's m key")
-    p.add_argument("--drive", choices=["sim", "ros2"], default="sim",
-                   help="sim bodies, or a stand-in ROS 2 base per robot (clickswarm "
-                   "ros2-robot, namespace /<id>) driven over the ROS 2 wire")
-    ros2.add_wire_arguments(p, "with --drive ros2: ")
+    p.add_argument("--drive", choices=["sim", "ros2"],
+                   help="sim bodies (default), or a stand-in ROS 2 base per robot (clickswarm "
+                   "ros2-robot, namespace /<id>) driven over the ROS 2 wire; a team file's "
+                   "robots with drive = \"ros2:NS\" are real bases and get no stand-in")
+    ros2.add_wire_arguments(p, "with --drive ros2: ", defaults=False)
     p.add_argument("--json", action="store_true", help="end with the summary as one JSON line")
     p.set_defaults(func=_play_command)

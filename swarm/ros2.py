@@ -153,12 +153,14 @@ def check_domain(domain: int) -> int:
     return domain
 
 
-def add_wire_arguments(parser: Any, what: str = "") -> None:
-    """``--ros2-wire`` and ``--ros2-domain``, as every ROS 2 speaking process takes them."""
-    parser.add_argument("--ros2-wire", choices=WIRES, default="rmw_zenoh",
-                        help=f"{what}ROS 2 on zenoh: rmw_zenoh's keys, or "
+def add_wire_arguments(parser: Any, what: str = "", defaults: bool = True) -> None:
+    """``--ros2-wire`` and ``--ros2-domain``, as every ROS 2 speaking process takes them
+    (without ``defaults``, a flag not given is not in the parsed arguments: ``play``'s)."""
+    default: dict[str, Any] = {"default": "rmw_zenoh"} if defaults else {}
+    parser.add_argument("--ros2-wire", choices=WIRES, **default,
+                        help=f"{what}ROS 2 on zenoh: rmw_zenoh's keys (default), or "
                         "zenoh-bridge-ros2dds's")
-    parser.add_argument("--ros2-domain", type=int, default=None,
+    parser.add_argument("--ros2-domain", type=int, **({"default": None} if defaults else {}),
                         help=f"{what}ROS domain id (default: ROS_DOMAIN_ID, else 0)")
 
 
