@@ -1,13 +1,14 @@
 """Export a mined tree as dependency-free code: JSON, Python or C (the paper's section 3.3).
 
 "A decision tree ... can be transcribed into a sequence of nested if-then
-statements that drive the robot's collision avoidance behaviour." The tree is
-first collapsed (subtrees that always give one class become a leaf, as C4.5
-does), then printed as nested if/else. Exactness: scikit-learn compares the
-input cast to float32 with a float64 threshold, so the Python code rounds the
-vector through ``struct`` 'f' and the C code casts each input to ``float``
-before comparing as ``double``; thresholds are printed with 17 significant
-digits (``repr`` / ``%.17g``), which round-trip exactly.
+statements that drive the robot's collision avoidance behaviour." The tree's
+uniform subtrees are first merged (a subtree whose leaves all give one class
+becomes one leaf: the same decisions, fewer nodes), then it is printed as nested
+if/else. Exactness: scikit-learn compares the input cast to float32 with a
+float64 threshold, so the Python code rounds the vector through ``struct`` 'f'
+and the C code casts each input to ``float`` before comparing as ``double``;
+thresholds are printed with 17 significant digits (``repr`` / ``%.17g``), which
+round-trip exactly.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
-from swarm.tree import LEAF, MinedTree, collapse, to_dict
+from swarm.tree import LEAF, MinedTree, merge_uniform_subtrees, to_dict
 
 LANGS = ("json", "python", "c")
 C_FUNCTION = "clickswarm_mined_policy"
@@ -62,7 +63,7 @@ def _walk(tree: MinedTree, node: int, depth: int, leaf, test, lines: list[str],
 
 
 def to_python(tree: MinedTree, origin: str = "policy.json") -> str:
-    t = collapse(tree)
+    t = merge_uniform_subtrees(tree)
     lines = [
         '"""Mined collision-avoidance policy: a decision tree as nested if/else.',
         "",
@@ -89,7 +90,7 @@ def to_python(tree: MinedTree, origin: str = "policy.json") -> str:
 
 
 def to_c(tree: MinedTree, origin: str = "policy.json", name: str = C_FUNCTION) -> str:
-    t = collapse(tree)
+    t = merge_uniform_subtrees(tree)
     used = sorted({t.feature[i] for i in range(t.node_count) if t.children_left[i] != LEAF})
     order = ", ".join(t.features)
     lines = [
@@ -120,7 +121,7 @@ def export(tree: MinedTree, lang: str, origin: str = "policy.json") -> Export:
     """The tree in ``lang`` (json, python or c), with its footprint."""
     if lang not in LANGS:
         raise ValueError(f"language {lang!r} unknown; expected one of {', '.join(LANGS)}")
-    t = collapse(tree)
+    t = merge_uniform_subtrees(tree)
     if lang == "json":
         code = json.dumps(to_dict(t), indent=1) + "\n"
     elif lang == "python":

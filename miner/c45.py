@@ -27,7 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 from sklearn.tree import DecisionTreeClassifier
 
-from miner.prune import LEAF, MIN_LEAF, Arrays, assemble
+from miner.prune import MIN_LEAF, Arrays, assemble
+from swarm.tree import LEAF
 
 EPS = 1e-6       # WEKA's Utils.eq / Utils.gr tolerance
 DISTINCT = 1e-5  # C45Split: two values closer than this are one value

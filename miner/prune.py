@@ -28,7 +28,8 @@ from statistics import NormalDist
 import numpy as np
 from sklearn.tree import DecisionTreeClassifier
 
-LEAF = -1
+from swarm.tree import LEAF
+
 CONFIDENCE = 0.25
 MIN_LEAF = 2  # J48's -M
 SLACK = 0.1  # J48 prunes when the leaf's estimate is within this of the subtree's

@@ -12,10 +12,13 @@ cross-validation is J48's protocol: a tree fitted on nine folds, tested on the
 tenth, the folds those WEKA draws (:mod:`miner.folds`), so that the figures
 are the ones J48 prints for the same train.arff.
 
-Metrics follow WEKA's ``Evaluation``: percent correct, Cohen's kappa, root
-mean squared error from the class probabilities (sum over classes of the
-squared error, divided by the number of classes, averaged, square root), and
-the confusion matrix pooled over the folds.
+Metrics follow WEKA's ``Evaluation``, computed by ``sklearn.metrics``: percent
+correct, Cohen's kappa (0 when undefined: labels and predictions all of one
+class), root mean squared error from the class probabilities (WEKA's: squared
+errors summed over the classes, divided by the number of classes, averaged over
+the rows, square root; that mean is ``mean_squared_error`` of the one-hot labels
+against the probabilities, over all n x 2 entries), and the confusion matrix
+pooled over the folds.
 """
 
 from __future__ import annotations
@@ -24,6 +27,12 @@ import logging
 from dataclasses import dataclass
 
 import numpy as np
+from sklearn.metrics import (
+    accuracy_score,
+    cohen_kappa_score,
+    confusion_matrix,
+    mean_squared_error,
+)
 from sklearn.tree import DecisionTreeClassifier
 
 from miner import c45
@@ -64,16 +73,11 @@ class Result:
 def scores(y: np.ndarray, proba: np.ndarray) -> Scores:
     """WEKA-style scores of class probabilities ``proba`` (n, 2) against labels ``y``."""
     pred = proba.argmax(axis=1)
-    cm = np.zeros((2, 2), dtype=np.int64)
-    np.add.at(cm, (y, pred), 1)
-    n = len(y)
-    observed = np.trace(cm) / n
-    expected = float((cm.sum(axis=0) * cm.sum(axis=1)).sum()) / n**2
-    kappa = (observed - expected) / (1 - expected) if expected < 1 else 0.0
     onehot = np.eye(2)[y]
-    rmse = float(np.sqrt(((proba - onehot) ** 2).sum(axis=1).mean() / 2))
-    return Scores(correct_pct=float(100.0 * observed), kappa=float(kappa), rmse=rmse,
-                  confusion=cm.tolist())
+    return Scores(correct_pct=float(100.0 * accuracy_score(y, pred)),
+                  kappa=float(cohen_kappa_score(y, pred, labels=[0, 1], replace_undefined_by=0.0)),
+                  rmse=float(np.sqrt(mean_squared_error(onehot, proba))),
+                  confusion=confusion_matrix(y, pred, labels=[0, 1]).tolist())
 
 
 def grow(X: np.ndarray, y: np.ndarray, confidence: float = CONFIDENCE) -> DecisionTreeClassifier:

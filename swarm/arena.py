@@ -3,8 +3,10 @@
 An arena is walls (segments) and rooms; a game configuration (the paper's
 Fig. 2 configurations A, C, D and Fig. 5 test cases ``intersect`` and
 ``close``) is robots' start poses and interest points. Both are TOML files in
-``swarm/data``, loaded into frozen dataclasses that check themselves, so a bad
-file fails at load with a message naming the file and the field.
+``swarm/data``, decoded by msgspec (:mod:`swarm.datafile`) into frozen dataclasses
+that check the rest themselves (unique ids, starts and points clear of the walls), so
+a bad file fails at load with one line naming the file and the path of the bad field
+(``game config x.toml: $.robots[0].x_m: expected a number, got a string``).
 """
 
 from __future__ import annotations
@@ -15,14 +17,21 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, TypeVar
 
+import msgspec
 import numpy as np
+from msgspec import UNSET, UnsetType
+
+from swarm.datafile import TOML_WORDS, convert
+from swarm.messages import Name, Real, RobotId
 
 ROBOT_RADIUS_M = 0.06
 TOP_SPEED_MPS = 0.12
 REACHED_M = 0.01  # a robot has reached a waypoint this near it
 CLEARANCE_M = 0.10  # robot centre to wall surface: radius plus a 4 cm margin
+
+T = TypeVar("T")
 
 
 class ConfigError(ValueError):
@@ -109,18 +118,18 @@ class Grid:
 
 @dataclass(frozen=True)
 class RobotStart:
-    id: str
-    x_m: float
-    y_m: float
-    yaw_rad: float = 0.0
+    id: RobotId
+    x_m: Real
+    y_m: Real
+    yaw_rad: Real = 0.0
 
 
 @dataclass(frozen=True)
 class InterestPoint:
-    id: str
-    x_m: float
-    y_m: float
-    robot: str | None = None  # pre-assigned (test cases); None means auctioned
+    id: Name
+    x_m: Real
+    y_m: Real
+    robot: RobotId | None = None  # pre-assigned (test cases); None means auctioned
 
 
 @dataclass(frozen=True)
@@ -221,47 +230,52 @@ def _read_toml(path: Path, what: str) -> dict[str, Any]:
         return tomllib.loads(path.read_text())
     except FileNotFoundError:
         raise ConfigError(f"{what} {path}: no such file") from None
+    except OSError as exc:
+        raise ConfigError(f"{what} {path}: {(exc.strerror or str(exc)).lower()}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"{what} {path}: not valid TOML ({exc})") from None
 
 
-def _number(table: dict[str, Any], key: str, where: str) -> float:
-    value = table.get(key)
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(f"{where}: {key!r} must be a number, got {value!r}")
-    return float(value)
+# The files as msgspec checks them; other keys (the arena's ``doorway_m``) are notes.
+_Segment = tuple[Real, Real, Real, Real]  # [x0, y0, x1, y1], m
+_Size = Annotated[float, msgspec.Meta(gt=0.0, le=1e300)]
+
+
+class _ArenaFile(msgspec.Struct):
+    width_m: _Size
+    height_m: _Size
+    wall_thickness_m: Real
+    walls: list[_Segment]
+    rooms: list[_Segment] = []
+    name: str | UnsetType = UNSET
+
+
+class _GameFile(msgspec.Struct):
+    robots: list[RobotStart]
+    points: list[InterestPoint]
+    arena: str = "default"
+    name: str | UnsetType = UNSET
+
+
+def _decoded(path: Path, what: str, kind: type[T]) -> T:
+    """The TOML file at ``path`` as ``kind``; ConfigError "WHAT PATH: $.field: ..." if not."""
+    return convert(_read_toml(path, what), kind, f"{what} {path}", TOML_WORDS, ConfigError)
 
 
 def load_arena(name: str = "default") -> Arena:
     path = _data_file("arena", name)
-    data = _read_toml(path, "arena")
-    where = f"arena {path}"
-    try:
-        walls = tuple(Wall(*map(float, w)) for w in data["walls"])
-        rooms = tuple(tuple(map(float, r)) for r in data.get("rooms", ()))
-    except (KeyError, TypeError, ValueError) as exc:
-        raise ConfigError(f"{where}: walls/rooms must be lists of 4 numbers ({exc})") from None
-    return Arena(str(data.get("name", path.stem)), _number(data, "width_m", where),
-                 _number(data, "height_m", where),
-                 _number(data, "wall_thickness_m", where), walls, rooms)  # type: ignore[arg-type]
+    f = _decoded(path, "arena", _ArenaFile)
+    return Arena(path.stem if f.name is UNSET else f.name, f.width_m, f.height_m,
+                 f.wall_thickness_m, tuple(Wall(*w) for w in f.walls), tuple(f.rooms))
 
 
 def load_game(name: str, robots: int | None = None) -> GameConfig:
     """A configuration by name (``A``, ``C``, ``D``, ``intersect``, ``close``) or file,
     with ``robots`` robots when given (see :meth:`GameConfig.with_robots`)."""
     path = _data_file("game", name)
-    data = _read_toml(path, "game config")
-    where = f"game config {path}"
-    arena = load_arena(str(data.get("arena", "default")))
-    try:
-        starts = tuple(RobotStart(str(r["id"]), _number(r, "x_m", where), _number(r, "y_m", where),
-                                  float(r.get("yaw_rad", 0.0))) for r in data["robots"])
-        points = tuple(InterestPoint(str(p["id"]), _number(p, "x_m", where),
-                                     _number(p, "y_m", where), p.get("robot"))
-                       for p in data["points"])
-    except KeyError as exc:
-        raise ConfigError(f"{where}: missing {exc}") from None
-    game = GameConfig(str(data.get("name", path.stem)), arena, starts, points, str(path))
+    f = _decoded(path, "game config", _GameFile)
+    game = GameConfig(path.stem if f.name is UNSET else f.name, load_arena(f.arena),
+                      tuple(f.robots), tuple(f.points), str(path))
     return game if robots is None else game.with_robots(robots)
 
 

@@ -2,12 +2,14 @@
 
 The paper's section 3.3: the learned C4.5-style tree "can be transcribed into a
 sequence of nested if-then statements" inside the robot controller. This module
-is the dependency-free model of that tree (standard library and
+is the model of that tree (the standard library, msgspec and
 :mod:`swarm.features`), in the runtime's layer so that the runtime
 (``swarm.policies.mined``), the miner and ``deploy`` all import it downward: it
-validates a policy file written by the miner (``clickswarm mine``) and answers, for one
-state vector (the paper's section 3.2, or the ``relative`` set: the file names
-its feature set, :mod:`swarm.features`), whether the operator would have clicked.
+validates a policy file written by the miner (``clickswarm mine``): msgspec Structs
+for its shape, then what they cannot say (arrays of one length, child and feature
+numbers in range); and answers, for one state vector (the paper's section 3.2, or
+the ``relative`` set: the file names its feature set, :mod:`swarm.features`),
+whether the operator would have clicked.
 
 Exactness: scikit-learn casts inputs to float32 before comparing
 ``x[feature] <= threshold`` (threshold float64), so :meth:`MinedTree.predict`
@@ -23,16 +25,20 @@ from array import array
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any
 
+import msgspec
+from msgspec import UNSET, UnsetType
+
+from swarm.datafile import convert
 from swarm.features import DEFAULT_SET, FEATURE_SETS, FeatureSet, feature_set
 
-__all__ = ["CLASSES", "MinedTree"]
+__all__ = ["CLASSES", "LEAF", "MinedTree", "merge_uniform_subtrees", "to_dict"]
 
 CLASSES: tuple[str, str] = ("no_action", "action")
 FORMAT = "clickswarm-policy"
 FORMAT_VERSION = 1
-LEAF = -1
+LEAF = -1  # a leaf's children, as scikit-learn's tree_ has them (its TREE_LEAF)
 
 
 @dataclass(frozen=True)
@@ -91,47 +97,76 @@ class MinedTree:
             doc = json.loads(path.read_text(encoding="utf-8"))
         except FileNotFoundError:
             raise ValueError(f"policy file {path}: no such file") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        except OSError as exc:
+            raise ValueError(f"policy file {path}: {(exc.strerror or str(exc)).lower()}") \
+                from None
+        except (UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise ValueError(f"policy file {path}: not readable JSON ({exc})") from None
         return cls.from_dict(doc, source=str(path))
 
     @classmethod
     def from_dict(cls, doc: Any, source: str = "<dict>") -> MinedTree:
+        """A policy document (as JSON parses it), checked; ValueError names ``source``, the
+        path of the bad field and what was wrong."""
         where = f"policy file {source}"
-        if not isinstance(doc, dict):
-            raise ValueError(f"{where}: expected a JSON object, got {type(doc).__name__}")
-        if doc.get("format") != FORMAT:
-            raise ValueError(f"{where}: format is {doc.get('format')!r}, expected {FORMAT!r}")
-        fs = _feature_set(doc, where)
-        classes = tuple(doc.get("classes") or ())
+        head = convert(doc, _Head, where)  # a policy file at all? (before its fields)
+        if head.format != FORMAT:
+            said = "format missing" if head.format is UNSET else f"format is {head.format!r}"
+            raise ValueError(f"{where}: {said}, expected {FORMAT!r} (a policy file of "
+                             "clickswarm mine)")
+        policy = convert(doc, _Policy, where)
+        fs = _feature_set(policy, where)
+        classes = () if policy.classes is UNSET else tuple(policy.classes)
         if classes != CLASSES:
             raise ValueError(f"{where}: classes are {list(classes)}, expected {list(CLASSES)}")
-        tree = doc.get("tree")
-        if not isinstance(tree, dict):
-            raise ValueError(f"{where}: 'tree' missing; expected the tree's arrays")
-        arrays = {}
-        for key in ("children_left", "children_right", "feature", "threshold", "class", "value"):
-            value = tree.get(key)
-            if not isinstance(value, list) or not value:
-                raise ValueError(f"{where}: tree array {key!r} missing or empty")
-            arrays[key] = value
-        n = len(arrays["children_left"])
-        for key, value in arrays.items():
-            if len(value) != n:
-                raise ValueError(f"{where}: tree array {key!r} has {len(value)} entries, "
-                                 f"expected {n} (one per node)")
-        return _checked(cls, arrays, fs, classes, where, source)
+        _check_nodes(policy.tree, len(fs.features), where)
+        t = policy.tree
+        return cls(features=fs.features, classes=classes, children_left=tuple(t.children_left),
+                   children_right=tuple(t.children_right), feature=tuple(t.feature),
+                   threshold=tuple(t.threshold), leaf_class=tuple(t.leaf_class),
+                   counts=tuple(tuple(row) for row in t.value), feature_set=fs.name,
+                   source=source)
 
 
-def _feature_set(doc: dict, where: str) -> FeatureSet:
+# A policy file as msgspec checks it: its other fields (version, training, metrics...)
+# are the miner's record, not the tree's, and are not read.
+class _Head(msgspec.Struct):
+    format: str | UnsetType = UNSET
+
+
+class _Feature(msgspec.Struct):
+    name: str
+
+
+_Column = Annotated[list[int], msgspec.Meta(min_length=1)]
+
+
+class _Arrays(msgspec.Struct):
+    """The tree's arrays, an entry a node, as scikit-learn's ``tree_`` has them."""
+
+    children_left: _Column
+    children_right: _Column
+    feature: _Column
+    threshold: Annotated[list[float], msgspec.Meta(min_length=1)]
+    leaf_class: _Column = msgspec.field(name="class")
+    value: Annotated[list[list[float]], msgspec.Meta(min_length=1)]
+
+
+class _Policy(msgspec.Struct):
+    tree: _Arrays
+    feature_set: str | UnsetType = UNSET
+    features: list[_Feature | str] | UnsetType = UNSET  # {"name": ..., "unit": ...} or names
+    classes: list[str] | UnsetType = UNSET
+
+
+def _feature_set(policy: _Policy, where: str) -> FeatureSet:
     """The file's feature set (``feature_set``, else the one its names match, else the
     paper's), checked against its ``features``."""
-    features = doc.get("features")
-    names = tuple(f.get("name") if isinstance(f, dict) else f for f in features) \
-        if isinstance(features, list) else None
-    if "feature_set" in doc:
+    names = None if policy.features is UNSET else tuple(
+        f if isinstance(f, str) else f.name for f in policy.features)
+    if policy.feature_set is not UNSET:
         try:
-            fs = feature_set(doc["feature_set"])
+            fs = feature_set(policy.feature_set)
         except ValueError as exc:
             raise ValueError(f"{where}: {exc}") from None
     else:
@@ -149,38 +184,41 @@ def _feature_set(doc: dict, where: str) -> FeatureSet:
     return fs
 
 
-def _checked(cls: type[MinedTree], arrays: dict[str, list], fs: FeatureSet,
-             classes: tuple[str, ...], where: str, source: str) -> MinedTree:
-    n, names = len(arrays["children_left"]), fs.features
-    left = tuple(int(c) for c in arrays["children_left"])
-    right = tuple(int(c) for c in arrays["children_right"])
-    feature = tuple(int(f) for f in arrays["feature"])
-    threshold = tuple(float(t) for t in arrays["threshold"])
-    leaf_class = tuple(int(c) for c in arrays["class"])
-    counts = tuple(tuple(float(v) for v in row) for row in arrays["value"])
+def _check_nodes(t: _Arrays, features: int, where: str) -> None:
+    """What msgspec cannot say of the arrays: one entry a node in each; a node has two
+    children, numbered after it, or none (a leaf: class 0 or 1); a test's feature is one
+    of ``features`` and its threshold finite."""
+    n = len(t.children_left)
+    for f in msgspec.structs.fields(t):
+        if len(column := getattr(t, f.name)) != n:
+            raise ValueError(f"{where}: $.tree.{f.encode_name} has {len(column)} entries, "
+                             f"expected {n} (one per node, as $.tree.children_left)")
+    left, right = t.children_left, t.children_right
     for i in range(n):
-        if (left[i] == LEAF) != (right[i] == LEAF):
-            raise ValueError(f"{where}: node {i} has one child; expected two or none")
-        if left[i] == LEAF:
-            if leaf_class[i] not in (0, 1):
-                raise ValueError(f"{where}: leaf {i} has class {leaf_class[i]}, expected 0 or 1")
+        if left[i] == right[i] == LEAF:
+            if t.leaf_class[i] not in (0, 1):
+                raise ValueError(f"{where}: $.tree.class[{i}]: leaf {i} has class "
+                                 f"{t.leaf_class[i]}, expected 0 or 1")
             continue
         if not (i < left[i] < n and i < right[i] < n):
-            raise ValueError(f"{where}: node {i} has children {left[i]}, {right[i]}; "
-                             f"expected node numbers after {i} and below {n}")
-        if not 0 <= feature[i] < len(names):
-            raise ValueError(f"{where}: node {i} tests feature {feature[i]}, "
-                             f"expected 0..{len(names) - 1}")
-        if not math.isfinite(threshold[i]):
-            raise ValueError(f"{where}: node {i} has threshold {threshold[i]}, expected finite")
-    return cls(features=names, classes=classes, children_left=left, children_right=right,
-               feature=feature, threshold=threshold, leaf_class=leaf_class, counts=counts,
-               feature_set=fs.name, source=source)
+            side = "children_right" if i < left[i] < n else "children_left"
+            raise ValueError(f"{where}: $.tree.{side}[{i}]: node {i} has children {left[i]}, "
+                             f"{right[i]}; expected node numbers after {i} and below {n} "
+                             f"(or {LEAF}, {LEAF}: a leaf)")
+        if not 0 <= t.feature[i] < features:
+            raise ValueError(f"{where}: $.tree.feature[{i}]: node {i} tests feature "
+                             f"{t.feature[i]}, expected 0..{features - 1}")
+        if not math.isfinite(t.threshold[i]):
+            raise ValueError(f"{where}: $.tree.threshold[{i}]: node {i} has threshold "
+                             f"{t.threshold[i]}, expected finite")
 
 
-def collapse(tree: MinedTree) -> MinedTree:
+def merge_uniform_subtrees(tree: MinedTree) -> MinedTree:
     """The same decisions with fewer nodes: a subtree whose leaves all give one class
-    becomes a leaf (C4.5's "collapse"); nodes renumbered depth first, left before right."""
+    becomes one leaf of that class (with the subtree's counts); nodes renumbered depth
+    first, left before right. No decision changes, unlike C4.5's "collapse"
+    (:mod:`miner.prune`), which cuts a subtree that makes no fewer training errors than
+    a leaf."""
     left: list[int] = []
     right: list[int] = []
     feature: list[int] = []

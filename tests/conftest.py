@@ -3,6 +3,7 @@ suite leaves no process behind."""
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
 import os
 import queue
@@ -12,9 +13,10 @@ import subprocess
 import sys
 import threading
 import time
-from collections.abc import Iterator
+from collections.abc import Iterable, Iterator
 from pathlib import Path
 
+import psutil
 import pytest
 
 from swarm.host import free_port, wait_port  # noqa: F401 - shared with the tests
@@ -46,9 +48,8 @@ def exit_status_on(proc: subprocess.Popen, sig: int, timeout: float,
         return proc.wait(timeout)
     except subprocess.TimeoutExpired:
         pass
-    procs = processes()
-    family = [f"pid {pid} {procs.get(pid, ('?', '?', '?'))[2]}: {command_line(pid)[:120]}"
-              for pid in [proc.pid, *descendants(proc.pid, procs)]]
+    family = [f"pid {pid} {status(pid)}: {command_line(pid)[:120]}"
+              for pid in [proc.pid, *descendants(proc.pid)]]
     proc.send_signal(signal.SIGUSR1)
     stacks = [] if err is None else list(err._lines(2.0))
     raise AssertionError(f"{proc.args[:6]} still running {timeout} s after signal {sig}; "
@@ -67,48 +68,59 @@ PR_SET_CHILD_SUBREAPER = 36
 KEPT_HELPERS = ("multiprocessing.resource_tracker",)
 
 
-def processes() -> dict[int, tuple[int, int, str]]:
-    """Every process on the host: pid -> (parent pid, process group, state), from /proc."""
-    out = {}
-    for entry in Path("/proc").iterdir():
-        if entry.name.isdigit():
-            try:
-                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
-            except (FileNotFoundError, ProcessLookupError, IndexError):
-                continue
-            out[int(entry.name)] = (int(fields[1]), int(fields[2]), fields[0])
-    return out
+def processes() -> set[int]:
+    """Every process on the host, by pid."""
+    return set(psutil.pids())
 
 
 def command_line(pid: int) -> str:
     try:
-        return Path(f"/proc/{pid}/cmdline").read_bytes().replace(b"\0", b" ").decode().strip()
-    except OSError:
+        return " ".join(psutil.Process(pid).cmdline())
+    except psutil.Error:
         return "?"
 
 
-def descendants(root: int, procs: dict[int, tuple[int, int, str]]) -> list[int]:
-    """The children of ``root`` in ``procs`` (:func:`processes`), theirs, and so on."""
-    found, todo = [], [root]
-    while todo:
-        parent = todo.pop()
-        kids = [pid for pid, (ppid, _, _) in procs.items() if ppid == parent]
-        found.extend(kids)
-        todo.extend(kids)
-    return found
+def status(pid: int) -> str:
+    """``running``, ``sleeping``, ``zombie``... (psutil's), ``gone`` when there is none."""
+    try:
+        return str(psutil.Process(pid).status())
+    except psutil.NoSuchProcess:
+        return "gone"
+
+
+def descendants(root: int) -> list[int]:
+    """The children of ``root``, theirs, and so on."""
+    try:
+        return [p.pid for p in psutil.Process(root).children(recursive=True)]
+    except psutil.NoSuchProcess:
+        return []
+
+
+def _group(pid: int) -> int | None:
+    try:
+        return os.getpgid(pid)
+    except ProcessLookupError:
+        return None
 
 
 def leftovers(root: int, before: set[int]) -> dict[int, str]:
     """Live processes the suite started and did not stop: descendants of ``root`` (orphans
     stay its descendants, as it is a child subreaper) and new members of their process
     groups; not zombies, not what was there at the start. pid -> command line."""
-    procs = processes()
-    found = set(descendants(root, procs))
-    groups = {procs[pid][1] for pid in found | {root} if pid in procs}
-    found |= {pid for pid, (_, pgid, _) in procs.items() if pgid in groups}
-    alive = {pid: command_line(pid) for pid in found - before - {root}
-             if procs[pid][2] != "Z"}
+    found = set(descendants(root))
+    groups = {_group(pid) for pid in found | {root}} - {None}
+    found |= {pid for pid in psutil.pids() if _group(pid) in groups}
+    alive = {pid: command_line(pid) for pid in found - before - {root} if pid_alive(pid)}
     return {pid: cmd for pid, cmd in alive.items() if not any(h in cmd for h in KEPT_HELPERS)}
+
+
+def running(pids: Iterable[int]) -> list[psutil.Process]:
+    """The processes of ``pids`` that are still there."""
+    procs = []
+    for pid in pids:
+        with contextlib.suppress(psutil.NoSuchProcess):
+            procs.append(psutil.Process(pid))
+    return procs
 
 
 @pytest.fixture(scope="session", autouse=True)
@@ -120,18 +132,13 @@ def no_process_left_behind() -> Iterator[None]:
     except OSError:
         pass
     root = os.getpid()
-    before = set(processes())
+    before = processes()
     yield
-    deadline = time.monotonic() + 5.0
+    psutil.wait_procs(running(leftovers(root, before)), timeout=5.0)  # those still exiting
     left = leftovers(root, before)
-    while left and time.monotonic() < deadline:
-        time.sleep(0.1)
-        left = leftovers(root, before)
-    for pid in left:
-        try:
-            os.kill(pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
+    for p in running(left):
+        with contextlib.suppress(psutil.NoSuchProcess):
+            p.kill()
     assert not left, "processes started by the suite are still alive: " + "; ".join(
         f"pid {pid}: {cmd}" for pid, cmd in sorted(left.items()))
 
@@ -234,15 +241,8 @@ def launch_chromium(playwright, *extra_args: str):
 
 
 def pid_alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    try:  # a zombie is gone for our purposes
-        with open(f"/proc/{pid}/stat") as f:
-            return f.read().split(")")[-1].split()[0] != "Z"
-    except FileNotFoundError:
-        return False
+    """The process runs (a zombie is gone for our purposes)."""
+    return status(pid) not in ("gone", psutil.STATUS_ZOMBIE)
 
 
 class Listener:

@@ -19,7 +19,7 @@ from miner.report import Source, policy_doc
 from miner.synth import game_stream
 from miner.train import fit
 from miner.vectors import training_set
-from swarm.tree import MinedTree, collapse
+from swarm.tree import MinedTree, merge_uniform_subtrees
 
 
 @pytest.fixture(scope="module", params=["paper", "relative"])
@@ -63,7 +63,7 @@ def test_mined_tree_predict_matches_sklearn(mined):
     want = result.tree.predict(X) == 1
     got = np.array([tree.predict(row) for row in X.tolist()])
     assert (got == want).all()
-    small = collapse(tree)
+    small = merge_uniform_subtrees(tree)
     assert small.node_count <= tree.node_count
     assert (np.array([small.predict(row) for row in X.tolist()]) == want).all()
 
@@ -111,9 +111,9 @@ def test_exported_c_matches_sklearn(mined, tmp_path):
     assert (got == (result.tree.predict(X) == 1)).all()
 
 
-def test_footprint_counts_the_collapsed_tree(mined):
+def test_footprint_counts_the_merged_tree(mined):
     _, _, tree = mined
-    small = collapse(tree)
+    small = merge_uniform_subtrees(tree)
     for lang in ("json", "python", "c"):
         e = export(tree, lang)
         assert (e.nodes, e.depth) == (small.node_count, small.depth)
@@ -147,6 +147,10 @@ def test_deploy_cli_writes_code_and_footprint(mined, tmp_path):
     (lambda d: d["tree"]["threshold"].pop(), "has"),
     (lambda d: d.update(format="other"), "format is 'other'"),
     (lambda d: d["tree"]["children_left"].__setitem__(0, 0), "node 0"),
+    (lambda d: d["tree"]["threshold"].__setitem__(0, "x"),
+     "$.tree.threshold[0]: expected a number, got a string"),
+    (lambda d: d.update(feature_set=["paper"]), "$.feature_set: expected a string, got an array"),
+    (lambda d: d["tree"].pop("class"), "$.tree.class: missing"),
 ])
 def test_bad_policy_file_names_the_problem(mined, tmp_path, edit, message):
     ds, result, _ = mined

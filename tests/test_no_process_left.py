@@ -5,13 +5,14 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
-import time
 
 from conftest import leftovers, pid_alive, processes
 
+from swarm.host import wait_for
+
 
 def test_an_orphaned_grandchild_is_found_until_it_is_stopped():
-    before = set(processes())
+    before = processes()
     # a wrapper that starts its real program as a child and exits: the child is orphaned
     wrapper = subprocess.run(["sh", "-c", "sleep 30 >/dev/null 2>&1 & echo $!"],
                              capture_output=True, text=True, timeout=10)
@@ -22,7 +23,5 @@ def test_an_orphaned_grandchild_is_found_until_it_is_stopped():
         assert orphan in left and "sleep 30" in left[orphan]
     finally:
         os.kill(orphan, signal.SIGKILL)
-    deadline = time.monotonic() + 5
-    while pid_alive(orphan) and time.monotonic() < deadline:
-        time.sleep(0.05)
+    wait_for(lambda: not pid_alive(orphan), 5, f"the orphan {orphan} did not go", 0.05)
     assert orphan not in leftovers(os.getpid(), before)

@@ -90,3 +90,15 @@ def test_bad_config_files_name_the_problem(tmp_path):
     bad.write_text("robots = [")
     with pytest.raises(ConfigError, match="not valid TOML"):
         load_game(str(bad))
+    bad.write_text('robots = [{ id = "r1", x_m = "0.3", y_m = 0.3 }]\npoints = []\n')
+    with pytest.raises(ConfigError) as err:
+        load_game(str(bad))
+    assert str(err.value) == f"game config {bad}: $.robots[0].x_m: expected a number, got a string"
+    bad.write_text('robots = "r1"\npoints = []\n')
+    with pytest.raises(ConfigError, match=r"\$\.robots: expected an array, got a string"):
+        load_game(str(bad))
+    arena = tmp_path / "arena.toml"
+    arena.write_text("width_m = 4.8\nheight_m = 0\nwall_thickness_m = 0.04\nwalls = []\n")
+    bad.write_text(f'arena = "{arena}"\nrobots = []\npoints = []\n')
+    with pytest.raises(ConfigError, match=rf"arena {arena}: \$\.height_m: expected a number > 0"):
+        load_game(str(bad))

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import math
-import time
 
 import pytest
 from conftest import clickswarm, stop_process
 
 from swarm import bus, messages
 from swarm.arena import load_arena
+from swarm.host import wait_for
 from swarm.messages import Event, Pose, RobotState, TrackerStatus
 from tracker.camera import load_grid
 from tracker.pipeline import Pipeline
@@ -20,15 +20,6 @@ from tracker.sources import write_videos
 TICKS = 8
 DT_S = 0.2
 ROUTES_2 = ROUTES[:2]  # robots r1 and r2
-
-
-def wait_for(predicate, timeout: float, what: str) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if predicate():
-            return
-        time.sleep(0.05)
-    raise TimeoutError(what)
 
 
 def drive_tracker(endpoint: str, session_name: str, args: list[str]):
@@ -48,7 +39,7 @@ def drive_tracker(endpoint: str, session_name: str, args: list[str]):
             tokens = [session.liveliness().declare_token(keys.alive("agent", r))
                       for r in ("r1", "r2")]
             wait_for(lambda: bus.alive_ids(session, keys, "tracker", 0.5) == ["tracker"],
-                     30, "tracker liveliness")
+                     30, "no tracker liveliness token", 0.05)
 
             def collect() -> None:
                 for _, key, payload in inbox.drain():
@@ -77,7 +68,7 @@ def drive_tracker(endpoint: str, session_name: str, args: list[str]):
                 def done(k=k) -> bool:
                     collect()
                     return k in statuses
-                wait_for(done, 15, f"TrackerStatus seq {k}")
+                wait_for(done, 15, f"no TrackerStatus seq {k}", 0.05)
             session.put(keys.event, messages.encode(Event(kind="game_end", t_s=TICKS * DT_S)))
             rc = proc.wait(10)  # exits by itself on game_end
             for tok in tokens:
