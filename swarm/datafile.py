@@ -1,4 +1,4 @@
-"""Files a user writes (a policy's JSON, a game's or an arena's TOML) decoded into typed
+"""Files a user writes (a policy's JSON, a game's, an arena's or a team's TOML) decoded into typed
 msgspec Structs at the edge, a bad one told in one line: the file, the path of the bad
 field as msgspec names it (``$.tree.threshold[3]``) and what was expected, in words
 ("policy file x.json: $.tree.threshold[3]: expected a number, got a string").
@@ -31,11 +31,13 @@ _SAYINGS = {  # msgspec's words for the bus's types (NaN fails both bounds of a 
 _FIELD = re.compile(r"Object (missing required|contains unknown) field `(.*)`")
 
 
-def explain(exc: msgspec.ValidationError, words: Mapping[str, str] = JSON_WORDS) -> str:
+def explain(exc: msgspec.ValidationError, words: Mapping[str, str] = JSON_WORDS,
+            root: str = "$") -> str:
     """msgspec's "Expected `float`, got `str` - at `$.tree.threshold[3]`" as
-    "$.tree.threshold[3]: expected a number, got a string"."""
+    "$.tree.threshold[3]: expected a number, got a string" (``root`` in place of ``$``:
+    where in the file the value converted was, e.g. ``$.robots.r1``)."""
     text, _, at = str(exc).partition(" - at `")
-    path = at.removesuffix("`") or "$"
+    path = root + (at.removesuffix("`") or "$").removeprefix("$")
     field = _FIELD.fullmatch(text)
     if field:
         said = "missing" if field.group(1) == "missing required" else "no such field"
@@ -50,10 +52,10 @@ def explain(exc: msgspec.ValidationError, words: Mapping[str, str] = JSON_WORDS)
 
 
 def convert(value: Any, kind: type[T], where: str, words: Mapping[str, str] = JSON_WORDS,
-            error: type[ValueError] = ValueError) -> T:
-    """``value`` (a parsed file's dicts and lists) as ``kind``; ``error`` (a ValueError)
-    "WHERE: PATH: what was wrong" when it is not one."""
+            error: type[ValueError] = ValueError, root: str = "$") -> T:
+    """``value`` (a parsed file's dicts and lists, found at ``root`` in it) as ``kind``;
+    ``error`` (a ValueError) "WHERE: PATH: what was wrong" when it is not one."""
     try:
         return msgspec.convert(value, kind)
     except msgspec.ValidationError as exc:
-        raise error(f"{where}: {explain(exc, words)}") from None
+        raise error(f"{where}: {explain(exc, words, root)}") from None

@@ -3,13 +3,19 @@ the tests share (a module of its own, below all three, so none imports another f
 
 from __future__ import annotations
 
+import _thread
 import ctypes
+import errno
 import signal
 import socket
+import threading
 import time
 import urllib.request
+from collections.abc import Callable
+from typing import Any, TypeVar
 
 PR_SET_PDEATHSIG = 1
+T = TypeVar("T")
 
 
 def free_port() -> int:
@@ -18,13 +24,23 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def port_free(port: int) -> bool:
+def port_problem(port: int) -> str | None:
+    """Why a server could not listen on 127.0.0.1:``port`` (None: it could).
+
+    Bound as the server binds it, with ``SO_REUSEADDR`` (aiohttp sets it): a port whose
+    last connections are only closing (TIME-WAIT, for a minute after a game's browser
+    went away) is free, as it is to the server; one with a listener is not."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
         try:
             s.bind(("127.0.0.1", port))
-        except OSError:
-            return False
-        return True
+        except PermissionError:
+            return f"127.0.0.1:{port} needs root (ports below 1024 do); take one above 1023"
+        except OSError as exc:
+            if exc.errno == errno.EADDRINUSE:
+                return f"127.0.0.1:{port} is in use (another program listens there)"
+            return f"127.0.0.1:{port}: {exc.strerror}"
+        return None
 
 
 def http_ok(url: str) -> bool:
@@ -42,13 +58,25 @@ def listens(port: int) -> bool:
         return s.connect_ex(("127.0.0.1", port)) == 0
 
 
-def wait_port(port: int, timeout_s: float = 15.0) -> None:
+def wait_for(ready: Callable[[], T], timeout_s: float, what: str, interval_s: float = 0.02,
+             check: Callable[[], None] | None = None) -> T:
+    """Poll ``ready()`` every ``interval_s`` until it gives something true, and return
+    that. ``check()``, called before each poll, raises to give up early (a child process
+    that died); after ``timeout_s``, TimeoutError "WHAT within TIMEOUT_S s" (``what`` says
+    what did not happen: "the router did not listen on 127.0.0.1:7447")."""
     deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        if listens(port):
-            return
-        time.sleep(0.02)
-    raise TimeoutError(f"the router did not listen on 127.0.0.1:{port} within {timeout_s} s")
+    while True:
+        if check is not None:
+            check()
+        if got := ready():
+            return got
+        if time.monotonic() >= deadline:
+            raise TimeoutError(f"{what} within {timeout_s:g} s")
+        time.sleep(interval_s)
+
+
+def wait_port(port: int, timeout_s: float = 15.0) -> None:
+    wait_for(lambda: listens(port), timeout_s, f"the router did not listen on 127.0.0.1:{port}")
 
 
 def die_with_parent() -> None:
@@ -57,3 +85,29 @@ def die_with_parent() -> None:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
     except OSError:
         pass
+
+
+def set_on_signals(event: threading.Event) -> dict[int, Any]:
+    """Have SIGINT and SIGTERM set ``event``; returns the handlers they had.
+
+    Not with ``event.set()`` in the handler itself: Python runs a handler on the main
+    thread between two bytecodes, which may be inside that thread's own
+    ``event.wait()`` while it holds the event's lock, and ``set()`` would then wait for
+    that lock forever (the process hangs on its first signal, and every later one). A
+    new thread sets the event instead, once the main thread lets go of the lock."""
+    def handler(*_: Any) -> None:
+        try:
+            _thread.start_new_thread(event.set, ())
+        except RuntimeError:  # no new threads as the interpreter exits: nobody waits then
+            pass
+
+    return {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+
+def stop_on_signals(stop: threading.Event | None = None) -> threading.Event:
+    """An event that SIGINT and SIGTERM set (handlers go in only on the main thread,
+    so a process run from a test thread keeps the test's own handlers)."""
+    stop = stop or threading.Event()
+    if threading.current_thread() is threading.main_thread():
+        set_on_signals(stop)
+    return stop

@@ -29,7 +29,7 @@ import sys
 import tempfile
 import time
 import traceback
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -39,7 +39,7 @@ import msgspec
 from swarm import bus, policies, ros2
 from swarm import team as team_file
 from swarm.arena import load_game
-from swarm.host import die_with_parent, free_port, http_ok, port_free, wait_port
+from swarm.host import die_with_parent, free_port, http_ok, port_problem, wait_for, wait_port
 from swarm.world import LOOKAHEAD_TICKS, format_summary
 
 log = logging.getLogger(__name__)
@@ -209,8 +209,9 @@ def check(o: PlayOptions) -> dict[str, str]:
     if o.operator == "web":
         if not 0 < o.port < 65536:
             raise ValueError(f"--port {o.port}: expected 1-65535")
-        if not port_free(o.port):
-            raise ValueError(f"--port {o.port}: 127.0.0.1:{o.port} is in use")
+        problem = port_problem(o.port)
+        if problem:
+            raise ValueError(f"--port {o.port}: {problem}")
         if o.mined:
             policies.make(f"mined:{o.mined}")
     elif o.operator is not None:
@@ -261,7 +262,7 @@ def check_agents(o: PlayOptions, ids: list[str]) -> dict[str, str]:
                 own[robot] = policies.parse_team(flags.policy, [robot])[robot]
             agent_options(robot, o, flags)
         except ValueError as exc:
-            raise ValueError(f"[robots.{robot}]: {exc}") from None
+            raise ValueError(f"$.robots.{robot}: {exc}") from None
     return own
 
 
@@ -400,16 +401,18 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
     return summary
 
 
-def wait_until(ready: Any, children: Children, what: str, timeout_s: float = 30.0) -> None:
+def wait_until(ready: Callable[[], object], children: Children, what: str,
+               timeout_s: float = 30.0) -> None:
     """Poll ``ready()`` until it holds; a crashed child or the time-out is a RuntimeError."""
-    deadline = time.monotonic() + timeout_s
-    while not ready():
+    def no_crash() -> None:
         crash = children.crashed()
         if crash is not None:
             raise RuntimeError(crash)
-        if time.monotonic() > deadline:
-            raise RuntimeError(f"{what} did not answer within {timeout_s:.0f} s")
-        time.sleep(0.05)
+
+    try:
+        wait_for(ready, timeout_s, f"{what} did not answer", 0.05, no_crash)
+    except TimeoutError as exc:
+        raise RuntimeError(str(exc)) from None  # play's callers expect RuntimeError
 
 
 def comparable(summary: dict[str, Any]) -> dict[str, Any]:

@@ -20,8 +20,9 @@ configuration, the camera grid, the console's tree) are named relative to its ow
 folder; the recording it writes, relative to where ``play`` runs.
 
 Every key is checked when the file is read (msgspec, which names the path of a bad
-field): an unknown key or a bad value is one line naming the file, the table and the
-key. ``examples/`` holds a simulated team, a TurtleBot 4 team on Jazzy and a Humble
+field): an unknown key or a bad value is one line naming the file and the path of
+the key (``team file lab.toml: $.robots.r1.cmd_type: invalid enum value ...``).
+``examples/`` holds a simulated team, a TurtleBot 4 team on Jazzy and a Humble
 team.
 """
 
@@ -30,11 +31,12 @@ from __future__ import annotations
 import re
 import tomllib
 from pathlib import Path
-from typing import Annotated, Any, Literal, TypeVar
+from typing import Annotated, Literal
 
 import msgspec
 
-T = TypeVar("T")
+from swarm.datafile import TOML_WORDS, convert
+
 Word = Annotated[str, msgspec.Meta(min_length=1)]
 
 
@@ -96,33 +98,6 @@ class Team(_Table, frozen=True):
     operator: Operator | None = None
 
 
-def _where(path: str) -> str:
-    """msgspec's ``$.robots.r1.drive`` -> ``[robots.r1] key 'drive'``."""
-    parts = [p for p in path.removeprefix("$").split(".") if p]
-    if not parts:
-        return "top level"
-    *tables, key = parts
-    return (f"[{'.'.join(tables)}] " if tables else "top level ") + f"key {key!r}"
-
-
-def _convert(path: Path, value: Any, kind: type[T], at: str = "$") -> T:
-    """``value`` as ``kind``; a bad field is one line naming the file, the table and the
-    key (msgspec's path of it, below ``at``)."""
-    try:
-        return msgspec.convert(value, kind)
-    except msgspec.ValidationError as exc:
-        what, _, inner = str(exc).partition(" - at `")
-        where = at + inner.rstrip("`").removeprefix("$")
-        field = re.match(r"Object (contains unknown|missing required) field `([^`]*)`", what)
-        if field:
-            said = "no such key" if field.group(1) == "contains unknown" else "missing"
-            raise ValueError(f"team file {path}: {_where(f'{where}.{field.group(2)}')}: "
-                             f"{said}") from None
-        what = what.replace(" | null", "")  # None stands for a key not given
-        raise ValueError(f"team file {path}: {_where(where)}: "
-                         f"{what[:1].lower()}{what[1:]}") from None
-
-
 def load(path: str | Path) -> Team:
     """The team file at ``path``, checked, with its paths made relative to where the
     command runs; ValueError names the file, the table and the key of what is wrong."""
@@ -133,12 +108,12 @@ def load(path: str | Path) -> Team:
         raise ValueError(f"team file {path}: {(exc.strerror or str(exc)).lower()}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ValueError(f"team file {path}: not TOML: {exc}") from None
+    where = f"team file {path}"
     tables = data.pop("robots", {})
     if not isinstance(tables, dict):
-        raise ValueError(f"team file {path}: top level key 'robots': expected tables "
-                         "[robots.<id>], one per robot")
-    team = _convert(path, data, Team)
-    robots = {rid: _convert(path, table, Robot, f"$.robots.{rid}")
+        raise ValueError(f"{where}: $.robots: expected tables [robots.<id>], one per robot")
+    team = convert(data, Team, where, TOML_WORDS)
+    robots = {rid: convert(table, Robot, where, TOML_WORDS, root=f"$.robots.{rid}")
               for rid, table in tables.items()}
     return _resolved(msgspec.structs.replace(team, robots=robots), path.parent)
 

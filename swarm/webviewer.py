@@ -25,7 +25,6 @@ import subprocess
 import sys
 import tempfile
 import threading
-import time
 import urllib.parse
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
@@ -33,8 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
 
-from swarm import bus
-from swarm.host import die_with_parent, free_port, http_ok, listens
+from swarm.host import die_with_parent, free_port, http_ok, listens, set_on_signals, wait_for
 
 log = logging.getLogger(__name__)
 
@@ -95,18 +93,15 @@ def serve(files: Sequence[str] = (), timeout_s: float = START_TIMEOUT_S) -> Iter
 
 def _wait_ready(proc: subprocess.Popen, grpc_port: int, web_port: int, timeout_s: float,
                 errors: IO[str]) -> None:
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
+    def alive() -> None:
         if proc.poll() is not None:
             errors.seek(0)
             lines = [ln for ln in errors.read().splitlines() if ln.strip()]
             raise RuntimeError(f"the rerun web viewer exited with status {proc.returncode}"
                                + (f": {lines[-1].strip()}" if lines else ""))
-        if listens(grpc_port) and http_ok(f"http://{HOST}:{web_port}/"):
-            return
-        time.sleep(0.1)
-    raise TimeoutError(f"the rerun web viewer did not answer on {HOST}:{web_port} "
-                       f"within {timeout_s:g} s")
+
+    wait_for(lambda: listens(grpc_port) and http_ok(f"http://{HOST}:{web_port}/"), timeout_s,
+             f"the rerun web viewer did not answer on {HOST}:{web_port}", 0.1, alive)
 
 
 def stop(proc: subprocess.Popen, timeout_s: float = 5.0) -> None:
@@ -131,7 +126,7 @@ def stop(proc: subprocess.Popen, timeout_s: float = 5.0) -> None:
 def hold(viewer: WebViewer) -> None:
     """Block until SIGINT or SIGTERM (or until the viewer exits)."""
     done = threading.Event()
-    previous = bus.set_on_signals(done)
+    previous = set_on_signals(done)
     try:
         while not done.is_set() and viewer.proc.poll() is None:
             done.wait(0.2)

@@ -125,6 +125,40 @@ def test_a_console_port_in_use_is_refused_first():
             check(PlayOptions(config="intersect", operator="web", port=port))
 
 
+def test_a_port_whose_last_connections_are_closing_is_free_as_the_server_finds_it():
+    """A console closed after a game leaves its connections in TIME-WAIT for a minute;
+    the server (aiohttp, SO_REUSEADDR) can listen there again at once, so play must
+    not refuse the port."""
+    import socket
+
+    from swarm.host import port_problem
+
+    with socket.socket() as server:
+        server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as aiohttp's
+        server.bind(("127.0.0.1", 0))
+        server.listen()
+        port = server.getsockname()[1]
+        client = socket.create_connection(("127.0.0.1", port))
+        conn, _ = server.accept()
+        conn.close()  # the server closes first: its side waits in TIME-WAIT
+        client.recv(1)
+        client.close()
+    with socket.socket() as plain, pytest.raises(OSError):
+        plain.bind(("127.0.0.1", port))  # what the old check did: refused
+    assert port_problem(port) is None
+    check(PlayOptions(config="intersect", operator="web", port=port))
+
+
+def test_a_port_below_1024_says_it_needs_root():
+    import os
+
+    from swarm.host import port_problem
+
+    if os.geteuid() == 0:
+        pytest.skip("root may bind any port")
+    assert "needs root" in (port_problem(80) or "")
+
+
 def test_a_stopped_tracker_says_what_happened_not_a_time_out():
     start = time.monotonic()
     done = subprocess.run([*CLI, "play", "--config", "intersect", "--tracker", "device:99"],

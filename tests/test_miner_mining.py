@@ -186,10 +186,11 @@ def test_cli_mines_one_policy_per_operator(tmp_path):
 
 def write_rrd(stream, path: Path) -> Path:
     """A message stream recorded to ``path`` by the recorder, without the bus."""
-    from swarm import bus, messages, recorder
+    from swarm import bus, messages
+    from swarm.recording import recorder, rerun_log
 
     keys = bus.Keys()
-    rec = recorder.open_stream(str(path), None)
+    rec = rerun_log.open_stream(str(path), None)
     r = recorder.Recorder(rec, keys, None)
     for key, msg in stream:
         r.handle("put", keys(key), messages.encode(msg))
@@ -212,8 +213,8 @@ def test_cli_skips_a_recording_without_clicks(tmp_path):
     quiet = write_rrd(game_stream(None, ticks=300, seed=3), tmp_path / "C2.rrd")
     proc = run_mine(tmp_path / "a.jsonl", quiet, tmp_path / "b.jsonl", "--out", tmp_path / "out")
     assert proc.returncode == 0, proc.stderr
-    warnings = [ln for ln in proc.stderr.splitlines() if "WARNING" in ln]
-    assert warnings == [f"miner.mine: WARNING: recording {quiet}: no operator clicks (per-robot "
+    warnings = [ln for ln in proc.stderr.splitlines() if "warning" in ln]
+    assert warnings == [f"clickswarm mine: warning: recording {quiet}: no operator clicks (per-robot "
                         "pause/resume/toggle commands); skipped"]
     assert "mined 2 recording(s), skipped 1 without operator clicks" in proc.stderr
     doc = json.loads((tmp_path / "out" / "policy.json").read_text())

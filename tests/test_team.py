@@ -32,7 +32,7 @@ def _options(*argv: str) -> PlayOptions:
 def test_every_example_loads_and_passes_plays_checks(name, monkeypatch):
     import swarm.launch as launch
 
-    monkeypatch.setattr(launch, "port_free", lambda port: True)  # humble's console port
+    monkeypatch.setattr(launch, "port_problem", lambda port: None)  # humble's console port
     o = _options("--team", str(EXAMPLES / f"{name}.toml"))
     policies = check(o)
     assert set(policies) <= {"r1", "r2", "r3"} and policies
@@ -58,20 +58,20 @@ def test_flags_on_the_command_line_override_the_file():
 
 
 BAD = [
-    ('[robots.r1]\ndirve = "sim"\n', r"\[robots\.r1\] key 'dirve': no such key"),
+    ('[robots.r1]\ndirve = "sim"\n', r"\$\.robots\.r1\.dirve: no such field"),
     ('[robots.r1]\ncmd_type = "twiststamped"\n',
-     r"\[robots\.r1\] key 'cmd_type': invalid enum value 'twiststamped'"),
+     r"\$\.robots\.r1\.cmd_type: invalid enum value 'twiststamped'"),
     ('[robots.r1]\nros2_domain = 500\n',
-     r"\[robots\.r1\] key 'ros2_domain': expected `int` <= 232"),
-    ('sed = 3\n', r"top level key 'sed': no such key"),
-    ('seed = "one"\n', r"top level key 'seed': expected `int`, got `str`"),
-    ('[tracker]\nscale = 0.5\n', r"\[tracker\] key 'source': missing"),
-    ('[bus]\nconect = "tcp/127.0.0.1:7447"\n', r"\[bus\] key 'conect': no such key"),
-    ('robots = 3\n', r"top level key 'robots': expected tables \[robots\.<id>\]"),
-    ('[robots.r9]\npolicy = "fixed"\n', r"\[robots\.r9\]: no such robot in game A \(r1, r2, r3\)"),
-    ('[robots.r1]\ndrive = "ros2:/tb1"\nmode = "x"\n', r"\[robots\.r1\] key 'mode': no such key"),
-    ('[robots.r1]\ndrive = "ros2:tb 1"\n', r"\[robots\.r1\]: .*namespace"),
-    ('[robots.r1]\npolicy = "psychic"\n', r"\[robots\.r1\]: policy 'psychic': unknown"),
+     r"\$\.robots\.r1\.ros2_domain: expected an integer <= 232"),
+    ('sed = 3\n', r"\$\.sed: no such field"),
+    ('seed = "one"\n', r"\$\.seed: expected an integer, got a string"),
+    ('[tracker]\nscale = 0.5\n', r"\$\.tracker\.source: missing"),
+    ('[bus]\nconect = "tcp/127.0.0.1:7447"\n', r"\$\.bus\.conect: no such field"),
+    ('robots = 3\n', r"\$\.robots: expected tables \[robots\.<id>\]"),
+    ('[robots.r9]\npolicy = "fixed"\n', r"\$\.robots\.r9: no such robot in game A \(r1, r2, r3\)"),
+    ('[robots.r1]\ndrive = "ros2:/tb1"\nmode = "x"\n', r"\$\.robots\.r1\.mode: no such field"),
+    ('[robots.r1]\ndrive = "ros2:tb 1"\n', r"\$\.robots\.r1: .*namespace"),
+    ('[robots.r1]\npolicy = "psychic"\n', r"\$\.robots\.r1: policy 'psychic': unknown"),
     ('mode = "lockstep"\n[robots.r1]\ndrive = "ros2:/tb1"\n',
      r"robot r1 on a ROS 2 base: ROS 2 robots run on wall time"),
     ('config = = "A"\n', r"not TOML"),

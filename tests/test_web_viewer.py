@@ -31,7 +31,7 @@ from conftest import (
 )
 
 ROOT = Path(__file__).resolve().parents[1]
-WALL_RGB = (90, 90, 90)  # swarm.recorder.log_arena
+WALL_RGB = (90, 90, 90)  # swarm.recording.rerun_log.log_arena
 WALL_PIXELS = 3000  # the arena's walls at 1400 x 820: about 12,000
 
 
@@ -75,7 +75,7 @@ def test_play_viewer_web_serves_the_game_to_a_browser(tmp_path: Path) -> None:
                 browser.close()
         assert exit_status_on(proc, signal.SIGTERM, 15, err) == 0
         assert proc.stdout is not None
-        assert "game intersect seed 1 (lockstep): mission complete" in proc.stdout.read()
+        assert "game intersect seed 0 (lockstep): mission complete" in proc.stdout.read()
     finally:
         stop_process(proc)
     assert walls >= WALL_PIXELS, f"the viewer did not draw the arena ({walls} wall pixels)"
@@ -88,7 +88,7 @@ def test_play_viewer_web_serves_the_game_to_a_browser(tmp_path: Path) -> None:
 
 def test_replay_web_serves_a_recording_on_loopback(tmp_path: Path) -> None:
     from swarm.arena import load_game
-    from swarm.recorder import log_arena, open_stream
+    from swarm.recording.rerun_log import log_arena, open_stream
 
     recording = tmp_path / "arena.rrd"
     rec = open_stream(str(recording), None)
