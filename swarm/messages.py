@@ -5,10 +5,12 @@ names (``x_m``, ``yaw_rad``, ``t_s``); every ``t_s`` is world (simulation) time.
 Decoding is strict: unknown types, missing fields, wrong types, non-finite
 numbers and malformed ids raise :class:`MessageError`, which callers count and
 drop (see :class:`DropCounter`); a bad payload never changes a process's state.
+:func:`message_type` says which message a key carries.
 """
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
 from collections import Counter
@@ -17,6 +19,8 @@ from types import UnionType
 from typing import Annotated, Any, Literal, TypeVar, Union, get_args, get_origin
 
 import msgspec
+
+from swarm.keys import RELAY
 
 log = logging.getLogger(__name__)
 
@@ -28,6 +32,11 @@ Name = Annotated[str, msgspec.Meta(max_length=256)]
 # fails every comparison, and JSON numbers beyond them, such as 1e999, are out of range),
 # so a decode runs no Python per message
 Real = Annotated[float, msgspec.Meta(ge=-1e300, le=1e300)]
+
+RobotMode = Literal["idle", "moving", "paused", "done", "lost"]
+# what holds a paused robot ("" while it is not paused): an operator, its fail-safe, or its
+# policy (``right_of_way``: a meeting of the fixed policy); a policy's Decision.reason is one
+PausedBy = Literal["", "operator", "policy", "right_of_way", "failsafe"]
 
 
 class MessageError(ValueError):
@@ -78,8 +87,8 @@ class RobotState(_Message, frozen=True):
     robot: RobotId
     seq: int
     t_s: Real
-    mode: Literal["idle", "moving", "paused", "done", "lost"]
-    paused_by: Literal["", "operator", "policy", "right_of_way", "failsafe"]
+    mode: RobotMode
+    paused_by: PausedBy
     policy: Name
     goal: Name
     remaining_m: Real
@@ -363,3 +372,29 @@ class DropCounter:
         except MessageError as exc:
             self.drop(key, exc)
             return None
+
+
+# the message each key carries, by its key relative to the session prefix; and on the keys
+# of every robot (robot/<id>/TOPIC), operator (operator/<id>/status) and bidder
+# (auction/bid/<id>)
+_BY_KEY: dict[str, type[Message]] = {
+    "clock": Tick, "event": Event, "fleet/cmd": Command, "tracker/status": TrackerStatus,
+    "recorder/status": RecorderStatus, "auction/announce": Announce, "auction/award": Award}
+_BY_ROBOT_TOPIC: dict[str, type[Message]] = {
+    "pose": Pose, "state": RobotState, RELAY: RobotTick, "path": Path, "cmd": Command,
+    "row": RightOfWay}
+
+
+@functools.lru_cache(maxsize=4096)  # asked once per message received: keys repeat
+def message_type(relative_key: str) -> type[Message] | None:
+    """The message class carried on a key (relative to the session prefix)."""
+    parts = relative_key.split("/")
+    if len(parts) == 3:
+        kind, ident, topic = parts
+        if kind == "robot":
+            return _BY_ROBOT_TOPIC.get(topic)
+        if kind == "operator" and topic == "status":
+            return OperatorStatus
+        if kind == "auction" and ident == "bid":
+            return Bid
+    return _BY_KEY.get(relative_key)

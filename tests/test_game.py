@@ -61,7 +61,7 @@ def _spray(endpoint: str, stop: threading.Event, counts: dict) -> None:
     suffixes = ["clock", "event", "fleet/cmd", "auction/announce", "auction/award",
                 "auction/bid/r1", "tracker/status", "operator/scripted-ranger/status"] + [
         f"robot/{r}/{t}" for r in ("r1", "r2", "r3") for t in
-        ("pose", "truth", "state", "path", "cmd", "row")]
+        ("pose", "state", "path", "cmd", "row")]
     bad = [b"\x00\xff\xfe garbage", b"{}", b"[1, 2, 3]", b'{"seq": "one"}', b"not json at all",
            b'{"robot": "r1", "seq": 1, "t_s": NaN, "x_m": 0, "y_m": 0, "yaw_rad": 0, '
            b'"vx_mps": 0, "vy_mps": 0, "source": "sim"}',

@@ -7,6 +7,9 @@ import json
 import math
 import threading
 import time
+from importlib.metadata import EntryPoint
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -48,9 +51,10 @@ def spec_for(name: str, tree_file: str) -> str:
 
 
 def observation(t_s: float, others: dict[str, Neighbour], **kw) -> Observation:
-    base = dict(robot="r1", t_s=t_s, dt_s=0.1, x_m=1.0, y_m=0.8, yaw_rad=0.0, vx_mps=0.12,
-                vy_mps=0.0, waypoint=(2.0, 0.8), goal=(2.0, 0.8), remaining_m=1.0,
-                others=others, grid=load_game("A").grid)
+    base: dict[str, Any] = dict(
+        robot="r1", t_s=t_s, dt_s=0.1, x_m=1.0, y_m=0.8, yaw_rad=0.0, vx_mps=0.12, vy_mps=0.0,
+        waypoint=(2.0, 0.8), goal=(2.0, 0.8), remaining_m=1.0, others=others,
+        grid=load_game("A").grid)
     base.update(kw)
     return Observation(**base)
 
@@ -84,6 +88,34 @@ def test_seeded_determinism(name, tree_file):
         return out
 
     assert run() == run()
+
+
+def crowd(k: int, robots: int = 6) -> dict[str, Neighbour]:
+    """Robots closing in on r1 from all round (a meeting, a click, a grown ORCA simulator)."""
+    out = {}
+    for i in range(robots):
+        a = 2 * math.pi * i / robots
+        x, y = 1.0 + (0.5 - 0.012 * k) * math.cos(a), 0.8 + (0.5 - 0.012 * k) * math.sin(a)
+        out[f"r{i + 2}"] = Neighbour(f"r{i + 2}", x, y, -0.12 * math.cos(a), -0.12 * math.sin(a),
+                                     0.0, "moving", "", (1.0, 0.8))
+    return out
+
+
+@pytest.mark.parametrize("name", policies.names())
+def test_reset_restores_the_fresh_state(name, tree_file):
+    """A policy that has decided for a while (a crowd closing in: meetings for fixed, clicks
+    for mined, agents in ORCA's simulator) and is reset is a new one: the same state, and
+    the same decisions on the same observations."""
+    arena = load_game("A").arena
+    used, fresh = (policies.make(spec_for(name, tree_file)) for _ in range(2))
+    used.reset(seed=3)
+    for k in range(30):
+        used.decide(observation(k * 0.1, crowd(k), robot="r9", arena=arena))  # gives way
+    used.reset(seed=3)
+    fresh.reset(seed=3)
+    assert vars(used) == vars(fresh)
+    later = [observation(k * 0.1, oncoming(1.9 - 0.024 * k), arena=arena) for k in range(40)]
+    assert [used.decide(o) for o in later] == [fresh.decide(o) for o in later]
 
 
 @pytest.mark.parametrize("name", ["fixed", "ttc"])
@@ -134,6 +166,41 @@ def test_unknown_policy_names_the_choices():
         policies.make("mined")
 
 
+def test_a_policy_of_another_package_is_found_by_its_entry_point(tmp_path: Path,
+                                                                 monkeypatch) -> None:
+    """A lab's package names its policy's Entry under the entry points of group
+    ``clickswarm.policies``; an entry that is not one, or takes a key in use, is refused
+    with where it came from."""
+    (tmp_path / "lab_policy.py").write_text(
+        "from swarm.policies import GO, Entry\n"
+        "class Wait:\n"
+        "    name, reach_m = 'wait', 0.0\n"
+        "    def decide(self, obs):\n        return GO\n"
+        "    def reset(self, *, seed=None):\n        pass\n"
+        "POLICY = Entry('wait', lambda _arg: Wait(), key='w', help='a lab policy')\n"
+        "CLASH = Entry('clash', lambda _arg: Wait(), key='f', help='takes fixed key')\n"
+        "NOT_ONE = 3\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    points: list[EntryPoint] = []
+    monkeypatch.setattr(policies, "entry_points",
+                        lambda group: points if group == policies.ENTRY_POINTS else [])
+    try:
+        points[:] = [EntryPoint("wait", "lab_policy:POLICY", policies.ENTRY_POINTS)]
+        policies.registry.cache_clear()
+        assert policies.names() == ["fixed", "mined", "none", "orca", "ttc", "wait"]
+        assert policies.make("wait").decide(observation(0.0, oncoming(1.1))).go
+        for value, error in (("CLASH", "key 'f'; module swarm.policies.fixed has name "
+                                       "'fixed', key 'f'"),
+                             ("NOT_ONE", "expected a swarm.policies.Entry, got int")):
+            points[:] = [EntryPoint(value.lower(), f"lab_policy:{value}", policies.ENTRY_POINTS)]
+            policies.registry.cache_clear()
+            with pytest.raises(ValueError, match=f"entry point {value.lower()} = "
+                               f"lab_policy:{value} .*{error}"):
+                policies.names()
+    finally:
+        policies.registry.cache_clear()
+
+
 @pytest.mark.parametrize("config", ["intersect", "close", "A", "C", "D"])
 def test_fixed_never_collides(config):
     seeds = range(1, 11) if config in ("intersect", "close") else range(1, 4)
@@ -161,7 +228,7 @@ def test_no_deadlock_with_five_robots_on_d(tree_file):
 def test_fixed_meeting_on_the_bus_lower_cost_moves_first(router):
     keys = bus.Keys()
     with bus.open_session(bus.BusOptions(connect=(router,))) as session:
-        listen = Listener(session, keys, ["robot/*/row", "robot/*/truth"])
+        listen = Listener(session, keys, ["robot/*/row", "robot/*/pose"])
         time.sleep(0.3)
         s = game(config="intersect", policy="fixed", seed=3, connect=router)
         listen.close()
