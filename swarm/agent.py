@@ -63,16 +63,19 @@ from swarm.messages import (
     Event,
     Message,
     Path,
+    PausedBy,
     Point,
     Pose,
     RightOfWay,
+    RobotMode,
     RobotState,
     RobotTick,
     Tick,
     encode,
 )
+from swarm.neighbour import Neighbour
 from swarm.planner import NoPath, plan
-from swarm.policies import Decision, Neighbour, Observation
+from swarm.policies import Decision, Observation
 from swarm.policies.geometry import with_obstacles
 
 log = logging.getLogger(__name__)
@@ -89,7 +92,12 @@ POSE_SOURCES = ("sim", "odom", "tracker")
 
 
 @dataclass
-class _Other:
+class _Report:
+    """What the world relayed of another robot with the latest tick: its state, the pose to
+    steer by (None: not known) and whether it is lost. The policy sees it as a
+    :class:`Neighbour` (``Agent._neighbours``); the fail-safe, the planner's parked robots
+    and the lockstep check read the report itself."""
+
     pose: Pose | None = None
     state: RobotState | None = None
     lost: bool = False
@@ -168,7 +176,7 @@ class Agent:
         self.visited: list[str] = []
         self.goal: str | None = None
         self.waypoints: list[tuple[float, float]] = []
-        self.others: dict[str, _Other] = {}  # the robots of the latest tick (RobotTick.others)
+        self.others: dict[str, _Report] = {}  # the robots of the latest tick (RobotTick.others)
         self.lost: set[str] = set()
         self.inbox: list[RightOfWay] = []
         self.commands: list[Command] = []
@@ -219,7 +227,7 @@ class Agent:
                 continue
             pose = tracked.get(state.robot) if self.options.pose_source == "tracker" \
                 else state.pose
-            others[state.robot] = _Other(pose, state, state.robot in self.lost)
+            others[state.robot] = _Report(pose, state, state.robot in self.lost)
         self.others = others
         self.inbox.extend(r for r in msg.rows if r.other == self.id)
         self.commands.extend(msg.commands)
@@ -290,8 +298,8 @@ class Agent:
             self._update_estimate(v, w, dt)
         self._advance()
         paused_now = self.goal is not None and not go
-        cause = ("operator" if self.operator_paused else "failsafe" if failsafe
-                 else decision.reason or "policy") if paused_now else ""
+        cause: PausedBy = ("operator" if self.operator_paused else "failsafe" if failsafe
+                           else decision.reason or "policy") if paused_now else ""
         if paused_now and not self.paused:
             self.metrics.pauses += 1
             self.metrics.by[cause] += 1
@@ -443,7 +451,7 @@ class Agent:
     def _rounded(points: tuple[tuple[float, float], ...]) -> set[tuple[float, float]]:
         return {(round(x, 2), round(y, 2)) for x, y in points}
 
-    def _publish(self, tick: Tick, cause: str) -> None:
+    def _publish(self, tick: Tick, cause: PausedBy) -> None:
         here = self.drive.state()
         pose = None if here is None else Pose(
             robot=self.id, seq=tick.seq, t_s=tick.t_s, x_m=here.x_m, y_m=here.y_m,
@@ -451,11 +459,11 @@ class Agent:
             source="sim" if self.drive.simulated else "odom")
         x, y = self.estimate.x_m, self.estimate.y_m
         wp = self.waypoints[0] if self.waypoints else (x, y)
-        mode = ("paused" if self.paused else "moving") if self.goal else \
+        mode: RobotMode = ("paused" if self.paused else "moving") if self.goal else \
             ("done" if self.tour else "idle")
         self.out.append((self.keys.robot(self.id, "state"), RobotState(
-            robot=self.id, seq=tick.seq, t_s=tick.t_s, mode=mode,  # type: ignore[arg-type]
-            paused_by=cause, policy=self.policy_spec, goal=self.goal or "",  # type: ignore[arg-type]
+            robot=self.id, seq=tick.seq, t_s=tick.t_s, mode=mode,
+            paused_by=cause, policy=self.policy_spec, goal=self.goal or "",
             remaining_m=round(self._remaining(), 4), wp_x_m=wp[0], wp_y_m=wp[1],
             pauses=self.metrics.pauses, pause_time_s=round(self.metrics.pause_time_s, 6),
             path_length_m=round(self.drive.travelled_m, 6), visited=list(self.visited),

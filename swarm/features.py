@@ -3,8 +3,9 @@
 A state vector describes one robot (``own``) against one other robot
 (``other``); the miner labels it with ``clicked`` (section 3.2), the deployed
 policy asks the tree about it (section 3.3). Both call :meth:`FeatureSet.vector`
-here, on numpy arrays (the miner, all ticks and pairs at once) or on floats (an
-agent, one neighbour), so what was learned and what is deployed agree.
+here, on columns of numpy arrays (the miner, all ticks and pairs at once: a
+:class:`Body`) or on two robots as known (an agent, itself and one neighbour: a
+:class:`swarm.neighbour.Neighbour` each), so what was learned and what is deployed agree.
 
 Two sets, chosen with ``clickswarm mine --features``:
 
@@ -37,7 +38,9 @@ from typing import Any
 
 import numpy as np
 
+from swarm.approach import closest_approach
 from swarm.arena import TOP_SPEED_MPS
+from swarm.neighbour import Neighbour
 
 MODES = ("moving", "paused", "idle", "done", "lost")
 HORIZON_S = 10.0
@@ -46,7 +49,9 @@ DEFAULT_SET = "paper"
 
 @dataclass(frozen=True)
 class Body:
-    """A robot as the features need it; every field a float or an array of one shape."""
+    """The columns the features are computed from: one robot's (floats) or many robots'
+    over many ticks at once (arrays of one shape, the miner's). One robot as known is a
+    :class:`Neighbour`; :meth:`of` makes its columns."""
 
     x_m: Any
     y_m: Any
@@ -56,6 +61,13 @@ class Body:
     wy_m: Any
     mode: Any = 0          # index into MODES
 
+    @classmethod
+    def of(cls, robot: Neighbour) -> Body:
+        """A robot's columns; without a waypoint, its position stands for it."""
+        wx, wy = robot.wp if robot.wp is not None else (robot.x_m, robot.y_m)
+        return cls(robot.x_m, robot.y_m, robot.vx_mps, robot.vy_mps, wx, wy,
+                   mode_code(robot.mode))
+
     def intended_velocity(self, moving_only: bool = False) -> tuple[Any, Any]:
         """Top speed toward the next waypoint while moving or paused (only while moving
         with ``moving_only``), else zero."""
@@ -64,16 +76,6 @@ class Body:
         goes = np.asarray(self.mode) <= (0 if moving_only else 1)
         scale = np.where((norm > 1e-9) & goes, TOP_SPEED_MPS / np.maximum(norm, 1e-9), 0.0)
         return hx * scale, hy * scale
-
-
-def closest_approach(px: Any, py: Any, vx: Any, vy: Any, horizon_s: float) -> tuple[Any, Any]:
-    """(time, distance) of closest approach for relative position (px, py) and relative
-    velocity (vx, vy) held constant: the time within [-horizon_s, horizon_s], negative
-    when it is past; the distance the least from now on (the distance now once past)."""
-    vv = vx * vx + vy * vy
-    t = np.clip(-(px * vx + py * vy) / np.maximum(vv, 1e-12), -horizon_s, horizon_s)
-    ahead = np.maximum(t, 0.0)
-    return t, np.hypot(px + vx * ahead, py + vy * ahead)
 
 
 def _paper(own: Body, other: Body) -> list[Any]:
@@ -91,7 +93,7 @@ def _relative(own: Body, other: Body) -> list[Any]:
     heading = np.arctan2(own.wy_m - own.y_m, own.wx_m - own.x_m)
     bearing = np.angle(np.exp(1j * (np.arctan2(dy, dx) - heading)))
     closing = -(dx * rvx + dy * rvy) / np.maximum(rng, 1e-9)
-    tca, dca = closest_approach(dx, dy, rvx, rvy, HORIZON_S)
+    tca, dca = closest_approach(dx, dy, rvx, rvy, HORIZON_S, signed=True)
     return [100.0 * rng, bearing, 100.0 * closing, tca, 100.0 * dca,
             np.asarray(other.mode, dtype=np.float64)]
 
@@ -106,8 +108,9 @@ class FeatureSet:
     descriptions: dict[str, str]
     compute: Callable[[Body, Body], list[Any]]
 
-    def vector(self, own: Body, other: Body) -> np.ndarray:
+    def vector(self, own: Body | Neighbour, other: Body | Neighbour) -> np.ndarray:
         """The features of ``own`` against ``other``, stacked on the last axis."""
+        own, other = (b if isinstance(b, Body) else Body.of(b) for b in (own, other))
         return np.stack(np.broadcast_arrays(*self.compute(own, other)), axis=-1)
 
 
@@ -166,4 +169,4 @@ def state_vector(x_m: float, y_m: float, vx_mps: float, vy_mps: float,
 
 
 __all__ = ["FEATURES", "FEATURE_SETS", "HORIZON_S", "MODES", "Body", "FeatureSet",
-           "closest_approach", "feature_set", "mode_code", "state_vector"]
+           "feature_set", "mode_code", "state_vector"]

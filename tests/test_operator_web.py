@@ -86,7 +86,8 @@ def test_page_and_bridge(web: tuple[str, int]) -> None:
 
         sub = session.declare_subscriber(keys.all, on_sample)
         replies = asyncio.run(_play_page(session, keys, port))
-        commands = []  # gathered while subscribed: the last may still be on its way
+        # gathered while subscribed: the last may still be on its way
+        commands: list[tuple[str, Command]] = []
         deadline = time.monotonic() + 5.0
         while len(commands) < 3 and time.monotonic() < deadline:
             try:
@@ -136,7 +137,7 @@ async def _play_page(session, keys: bus.Keys, port: int):
                 session.put(keys.robot("r1", "pose"), pose("r1", seq, 0.3 + seq * 0.001))
             session.put(keys.robot("r1", "state"), state("r1", 199))
             session.put(keys.clock, encode(Tick(seq=200, t_s=20.0, dt_s=0.1, mode="realtime")))
-            updates = []
+            updates: list[dict] = []
             deadline = time.monotonic() + 3.0
             while time.monotonic() < deadline:
                 try:
@@ -179,3 +180,33 @@ def test_console_knows_every_robot_of_a_larger_team(router: str) -> None:
     finally:
         stop_process(proc)
     assert proc.returncode == 0
+
+
+def test_console_keys_and_help_come_from_the_policy_registry(monkeypatch) -> None:
+    """The page's hello lists every registered policy with its key and help (console.js
+    builds its key map and "how to play" from it), and a key sets the policy it names: one
+    added to the registry (a lab's, by entry point) is playable with no edit to the console."""
+    from swarm_operator.web import Console
+
+    from swarm import policies
+    from swarm.arena import load_game
+
+    console = Console(load_game("A"), bus.Keys(SESSION), mined="ranger.json")
+    listed = console.hello()["policies"]
+    assert [p["name"] for p in listed] == policies.names()
+    assert {p["key"]: p["name"] for p in listed} == {
+        "f": "fixed", "m": "mined", "n": "none", "o": "orca", "t": "ttc"}
+    assert all(p["help"] for p in listed)
+    for p in listed:
+        _, cmd = console.command({"type": "policy", "key": p["key"].upper(), "robot": "r1"})
+        assert cmd.policy == ("mined:ranger.json" if p["name"] == "mined" else p["name"])
+
+    lab = policies.Entry("wait", lambda _arg: policies.make("none"), key="w",
+                         help="a lab's own policy")
+    with_lab = {**policies.registry(), "wait": lab}
+    monkeypatch.setattr(policies, "registry", lambda: with_lab)
+    assert {"key": "w", "name": "wait", "help": "a lab's own policy"} in \
+        console.hello()["policies"]
+    assert console.command({"type": "policy", "key": "w", "robot": ""})[1].policy == "wait"
+    with pytest.raises(ValueError, match="expected one of f, m, n, o, t, w"):
+        console.command({"type": "policy", "key": "x"})

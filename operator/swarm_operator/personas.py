@@ -12,8 +12,11 @@ danger has passed. Like a person it
   reaction time, it decides nothing else.
 
 Danger is judged by the closest approach of two robots moving at constant
-velocity within a horizon (the same test a person does by eye). The personas
-differ in what velocity they see:
+velocity within a horizon (the same test a person does by eye,
+:func:`swarm.approach.closest_approach`), each robot perceived as a
+:class:`swarm.neighbour.Neighbour` (its velocity the motion the persona sees,
+its mode ``paused`` once the persona has paused it). The personas differ in what
+velocity they see:
 
 - ``ranger`` (player #1): range and closing velocity; it watches only pairs
   within arm's reach (``watch_m``) and extrapolates the measured velocities.
@@ -33,8 +36,10 @@ from typing import Literal
 
 import numpy as np
 
+from swarm.approach import Approach, closest_approach
 from swarm.arena import ROBOT_RADIUS_M, TOP_SPEED_MPS
 from swarm.messages import Command, Pose, RobotState
+from swarm.neighbour import Neighbour
 
 OPENING_GAP_M = 2 * ROBOT_RADIUS_M + 0.03  # a robot moving away from this close may go
 
@@ -82,37 +87,32 @@ def get_persona(name: str) -> Persona:
     return PERSONAS[bare]
 
 
-@dataclass(frozen=True)
-class Seen:
-    """One robot as the persona perceives it at one moment."""
-
-    robot: str
-    x_m: float
-    y_m: float
-    vx_mps: float  # its motion now (zero when paused or done)
-    vy_mps: float
-    ix_mps: float  # its motion if it were (or stays) free to go
-    iy_mps: float
-    stopped: bool
+def stopped(seen: Neighbour) -> bool:
+    """Not moving, as the persona sees it: paused (by anyone, or by it), idle, done, lost."""
+    return seen.mode != "moving"
 
 
-def closest_approach(a: Seen, b: Seen, horizon_s: float, *, a_goes: bool | None = None,
-                     b_goes: bool | None = None) -> tuple[float, float]:
-    """(distance, time) of the closest approach within the horizon at constant velocity.
+def intended(seen: Neighbour) -> tuple[float, float]:
+    """Its motion if it were (or stays) free to go: to its next waypoint at top speed, none
+    once it is done, lost or idle."""
+    if seen.mode in ("done", "lost", "idle"):
+        return 0.0, 0.0
+    return _heading(seen.x_m, seen.y_m, seen.wp)
+
+
+def approach(a: Neighbour, b: Neighbour, horizon_s: float, *, a_goes: bool | None = None,
+             b_goes: bool | None = None) -> Approach:
+    """The closest approach of a and b within the horizon at constant velocity.
 
     ``a_goes=True`` uses a's intended motion, ``False`` holds it still, ``None`` its
     motion now."""
-    def vel(s: Seen, goes: bool | None) -> tuple[float, float]:
+    def vel(s: Neighbour, goes: bool | None) -> tuple[float, float]:
         if goes is None:
             return s.vx_mps, s.vy_mps
-        return (s.ix_mps, s.iy_mps) if goes else (0.0, 0.0)
+        return intended(s) if goes else (0.0, 0.0)
 
     (avx, avy), (bvx, bvy) = vel(a, a_goes), vel(b, b_goes)
-    px, py = a.x_m - b.x_m, a.y_m - b.y_m
-    vx, vy = avx - bvx, avy - bvy
-    vv = vx * vx + vy * vy
-    t = 0.0 if vv < 1e-12 else min(max(-(px * vx + py * vy) / vv, 0.0), horizon_s)
-    return math.hypot(px + vx * t, py + vy * t), t
+    return closest_approach(a.x_m - b.x_m, a.y_m - b.y_m, avx - bvx, avy - bvy, horizon_s)
 
 
 @dataclass
@@ -139,7 +139,8 @@ class ScriptedPlayer:
         self.rng = np.random.default_rng(self.seed)
         self.issued_by = self.issued_by or f"scripted:{self.persona.name}"
 
-    def perceive(self, poses: dict[str, Pose], states: dict[str, RobotState]) -> list[Seen]:
+    def perceive(self, poses: dict[str, Pose],
+                 states: dict[str, RobotState]) -> list[Neighbour]:
         p = self.persona
         seen = []
         for rid in sorted(poses):
@@ -148,16 +149,17 @@ class ScriptedPlayer:
             evx, evy = self.rng.normal(0.0, p.velocity_noise_mps, 2)
             x, y = pose.x_m + ex, pose.y_m + ey
             mode = state.mode if state is not None else "moving"
-            stopped = mode != "moving" or rid in self.paused
-            hx, hy = _heading(x, y, state) if state is not None else (0.0, 0.0)
-            ix, iy = (0.0, 0.0) if mode in ("done", "lost", "idle") else (hx, hy)
-            if stopped:
+            paused_by = state.paused_by if state is not None else ""
+            if mode == "moving" and rid in self.paused:  # its pause is on its way
+                mode, paused_by = "paused", "operator"
+            wp = (state.wp_x_m, state.wp_y_m) if state is not None else None
+            if mode != "moving":
                 vx = vy = 0.0
             elif p.motion == "velocity" and math.hypot(pose.vx_mps, pose.vy_mps) > 0.03:
                 vx, vy = pose.vx_mps + evx, pose.vy_mps + evy
             else:
-                vx, vy = hx, hy
-            seen.append(Seen(rid, x, y, vx, vy, ix, iy, stopped))
+                vx, vy = _heading(x, y, wp)
+            seen.append(Neighbour(rid, x, y, vx, vy, mode=mode, paused_by=paused_by, wp=wp))
         return seen
 
     def step(self, t_s: float, poses: dict[str, Pose],
@@ -192,43 +194,43 @@ class ScriptedPlayer:
         return Command(op=action.op, issued_by=self.issued_by, t_s=t_s, robot=action.robot,
                        view_t_s=action.view_t_s)
 
-    def _decide(self, seen: list[Seen], t_s: float) -> tuple[Literal["pause", "resume"],
-                                                               str] | None:
+    def _decide(self, seen: list[Neighbour],
+                t_s: float) -> tuple[Literal["pause", "resume"], str] | None:
         pause = self._most_urgent_pause(seen)
         if pause is not None:
             return "pause", pause
         resume = self._resume(seen, t_s)
         return ("resume", resume) if resume is not None else None
 
-    def _watched(self, a: Seen, b: Seen) -> bool:
+    def _watched(self, a: Neighbour, b: Neighbour) -> bool:
         return math.hypot(a.x_m - b.x_m, a.y_m - b.y_m) < self.persona.watch_m
 
-    def _most_urgent_pause(self, seen: list[Seen]) -> str | None:
+    def _most_urgent_pause(self, seen: list[Neighbour]) -> str | None:
         p = self.persona
         best: tuple[float, str] | None = None
         for i, a in enumerate(seen):
             for b in seen[i + 1:]:
-                if (a.stopped and b.stopped) or not self._watched(a, b):
+                if (stopped(a) and stopped(b)) or not self._watched(a, b):
                     continue
-                d, t = closest_approach(a, b, p.horizon_s)
-                if d >= p.danger_m:
+                near = approach(a, b, p.horizon_s)
+                if near.d_m >= p.danger_m:
                     continue
                 victim = self._whom_to_pause(a, b)
-                if best is None or t < best[0]:
-                    best = (t, victim)
+                if best is None or near.t_s < best[0]:
+                    best = (near.t_s, victim)
         return best[1] if best is not None else None
 
-    def _whom_to_pause(self, a: Seen, b: Seen) -> str:
+    def _whom_to_pause(self, a: Neighbour, b: Neighbour) -> str:
         """Of a dangerous pair, pause the moving robot whose stop leaves the wider gap."""
-        if a.stopped or b.stopped:
-            return b.robot if a.stopped else a.robot
-        gap_a, _ = closest_approach(a, b, self.persona.horizon_s, a_goes=False)
-        gap_b, _ = closest_approach(a, b, self.persona.horizon_s, b_goes=False)
+        if stopped(a) or stopped(b):
+            return b.robot if stopped(a) else a.robot
+        gap_a = approach(a, b, self.persona.horizon_s, a_goes=False).d_m
+        gap_b = approach(a, b, self.persona.horizon_s, b_goes=False).d_m
         if abs(gap_a - gap_b) < 0.02:  # as good: the higher id gives way
             return b.robot
         return a.robot if gap_a > gap_b else b.robot
 
-    def _resume(self, seen: list[Seen], t_s: float) -> str | None:
+    def _resume(self, seen: list[Neighbour], t_s: float) -> str | None:
         p = self.persona
         by_id = {s.robot: s for s in seen}
         fallback: tuple[float, str] | None = None
@@ -237,21 +239,24 @@ class ScriptedPlayer:
             if me is None:
                 continue
             others = [o for o in seen if o.robot != rid and self._watched(me, o)]
-            approaches = [closest_approach(me, o, p.horizon_s, a_goes=True) for o in others]
-            gap = min((d for d, _ in approaches), default=math.inf)
-            opening = all(t == 0.0 and d > OPENING_GAP_M for d, t in approaches)
+            approaches = [approach(me, o, p.horizon_s, a_goes=True) for o in others]
+            gap = min((a.d_m for a in approaches), default=math.inf)
+            opening = all(a.t_s == 0.0 and a.d_m > OPENING_GAP_M for a in approaches)
             if gap > p.clear_m or opening:
                 return rid
-            stuck = all(o.stopped for o in others)
+            stuck = all(stopped(o) for o in others)
             if stuck and t_s - self.paused[rid] > p.patience_s and (
                     fallback is None or gap > fallback[0]):
                 fallback = (gap, rid)
         return fallback[1] if fallback is not None else None
 
 
-def _heading(x: float, y: float, state: RobotState) -> tuple[float, float]:
-    """Top-speed velocity towards the robot's next waypoint (zero at the waypoint)."""
-    hx, hy = state.wp_x_m - x, state.wp_y_m - y
+def _heading(x: float, y: float, wp: tuple[float, float] | None) -> tuple[float, float]:
+    """Top-speed velocity towards the robot's next waypoint (zero at the waypoint, or
+    without one)."""
+    if wp is None:
+        return 0.0, 0.0
+    hx, hy = wp[0] - x, wp[1] - y
     norm = math.hypot(hx, hy)
     if norm < 0.02:
         return 0.0, 0.0

@@ -142,7 +142,7 @@ def main(options: bus.BusOptions, persona: str, seed: int = 0, ident: str | None
                 _wait_for_states(game, inbox, tick, ticks, stop)
             for cmd in player.step(tick.t_s, game.poses, game.states):
                 pubs.put(keys.robot(cmd.robot, "cmd"), encode(cmd))
-                log.info("%s: %s %s at t=%.2f s", ident, cmd.op, cmd.robot, cmd.t_s)
+                log.debug("%s: %s %s at t=%.2f s", ident, cmd.op, cmd.robot, cmd.t_s)
             game.decided()
             pubs.put(status_key, encode(OperatorStatus(operator=ident, seq=tick.seq,
                                                        t_s=tick.t_s, commands=player.sent,

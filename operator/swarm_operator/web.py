@@ -28,16 +28,19 @@ from collections.abc import Callable, Iterable
 from importlib import resources
 from typing import Any
 
+import msgspec
 from aiohttp import WSMsgType, web
 
-from swarm import bus
+from swarm import bus, policies
 from swarm.arena import ROBOT_RADIUS_M, GameConfig, load_game
+from swarm.datafile import convert, explain
 from swarm.messages import (
     Command,
     DropCounter,
     Event,
     Path,
     Pose,
+    Real,
     RobotState,
     Tick,
     encode,
@@ -48,8 +51,29 @@ log = logging.getLogger(__name__)
 
 UPDATE_HZ = 25.0
 ISSUED_BY = "operator:web"
-POLICY_KEYS = {"n": "none", "f": "fixed", "t": "ttc", "o": "orca", "m": "mined"}
 MAX_EVENTS_KEPT = 200
+
+
+class PageAction(msgspec.Struct, frozen=True):
+    """What the page sends (``send`` in console.js): ``click`` a robot, ``fleet`` pause or
+    resume, ``policy`` by key, ``start`` (a study's button); msgspec checks the fields'
+    types, :meth:`Console.command` the rest."""
+
+    type: str | None = None
+    robot: str = ""
+    op: str | None = None
+    key: str = ""
+    view_t_s: Real | None = None  # the sim time of what the page showed
+
+
+def page_action(text: str) -> PageAction:
+    """A WebSocket text from the page; ValueError says what was wrong with it."""
+    try:
+        return msgspec.json.decode(text, type=PageAction)
+    except msgspec.ValidationError as exc:
+        raise ValueError(f"action: {explain(exc)}") from None
+    except msgspec.DecodeError as exc:
+        raise ValueError(f"action: not JSON ({exc})") from None
 
 
 class Console:
@@ -112,6 +136,9 @@ class Console:
             "points": [{"id": p.id, "x_m": p.x_m, "y_m": p.y_m} for p in self.game.points],
             "mined": self.mined,
             "study": self.study,
+            # the policy keys and the help of "how to play" (console.js), from the registry
+            "policies": [{"key": e.key, "name": e.name, "help": e.help}
+                         for e in policies.entries()],
         }
 
     def absorb(self, key: str, payload: bytes) -> None:
@@ -186,12 +213,11 @@ class Console:
         ids = [r.id for r in self.game.robots]
         return ids + sorted((set(self.states) | set(self.poses)) - set(ids))
 
-    def command(self, action: dict[str, Any]) -> tuple[str, Command]:
+    def command(self, action: PageAction | dict[str, Any]) -> tuple[str, Command]:
         """A page action as (bus key, Command); ValueError says what was wrong."""
-        kind = action.get("type")
-        view = action.get("view_t_s")
-        view_t_s = float(view) if isinstance(view, int | float) else None
-        robot = action.get("robot", "")
+        if isinstance(action, dict):
+            action = convert(action, PageAction, "action")
+        kind, robot, view_t_s = action.type, action.robot, action.view_t_s
         if robot and robot not in self.robot_ids():
             raise ValueError(f"robot {robot!r}: not in this game")
         if self.over:
@@ -201,14 +227,16 @@ class Console:
                 raise ValueError("click: which robot?")
             return self._cmd("toggle", robot, "", view_t_s)
         if kind == "fleet":
-            op = action.get("op")
+            op = action.op
             if op not in ("pause", "resume"):
                 raise ValueError(f"fleet: op {op!r}, expected pause or resume")
             return self._cmd(op, "", "", view_t_s)
         if kind == "policy":
-            policy = POLICY_KEYS.get(str(action.get("key", "")).lower())
+            keys = {e.key: e.name for e in policies.entries()}
+            policy = keys.get(action.key.lower())
             if policy is None:
-                raise ValueError(f"policy key {action.get('key')!r}: expected n, f, t, o or m")
+                raise ValueError(f"policy key {action.key!r}: expected one of "
+                                 f"{', '.join(keys)}")
             if policy == "mined":
                 if not self.mined:
                     raise ValueError("no mined policy: start the console with --mined FILE")
@@ -304,10 +332,8 @@ def make_app(console: Console, pubs: bus.Publishers, inbox: bus.Inbox, host: str
 
 def _act(console: Console, pubs: bus.Publishers, text: str) -> dict[str, Any]:
     try:
-        action = json.loads(text)
-        if not isinstance(action, dict):
-            raise ValueError("expected a JSON object")
-        if action.get("type") == "start":
+        action = page_action(text)
+        if action.type == "start":
             if console.on_start is None:
                 raise ValueError("start: there is no study; the game starts by itself")
             return {"type": "notice", "text": console.on_start()}
@@ -315,7 +341,7 @@ def _act(console: Console, pubs: bus.Publishers, text: str) -> dict[str, Any]:
     except ValueError as exc:
         return {"type": "notice", "text": str(exc)}
     pubs.put(key, encode(cmd))
-    log.info("web: %s %s%s at t=%.2f s", cmd.op, cmd.robot or "fleet",
+    log.debug("web: %s %s%s at t=%.2f s", cmd.op, cmd.robot or "fleet",
              f" {cmd.policy}" if cmd.policy else "", cmd.t_s)
     return {"type": "sent", "key": console.keys.relative(key), "command": to_dict(cmd)}
 

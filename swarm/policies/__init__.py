@@ -5,8 +5,11 @@ A policy sees an :class:`Observation` every tick and returns a
 that modulates velocity (``orca``) also steers, with ``Decision.velocity``, which
 the agent's controller follows instead of heading straight to the waypoint.
 Policies are found by spec in one registry: ``none``, ``fixed``, ``ttc``,
-``orca`` and ``mined:FILE``; a new policy is one new module that calls
-:func:`register`.
+``orca`` and ``mined:FILE``. A new policy is one new file: a module of this package
+that declares ``POLICY``, an :class:`Entry` (its name, factory, console key and one line
+of help), is found by discovery (:func:`registry`); a lab's own package adds one through
+an entry point of group ``clickswarm.policies`` naming its ``Entry``. The console's key
+map and its help come from the registry too.
 Operator override and fail-safe wrap a policy in the agent instead of editing it.
 
 Each policy says how far it looks (``reach_m``: no robot farther than that from
@@ -19,34 +22,20 @@ from __future__ import annotations
 
 import importlib
 import math
-from collections.abc import Callable, Mapping
-from dataclasses import dataclass, field
+import pkgutil
+import re
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass
+from functools import cache
+from importlib.metadata import entry_points
 from typing import Protocol
 
 from swarm.arena import Arena, Grid
-from swarm.messages import RightOfWay
+from swarm.messages import PausedBy, RightOfWay
+from swarm.neighbour import Neighbour
 
-POLICY_MODULES = ("none", "fixed", "ttc", "orca", "mined")
-
-
-@dataclass(frozen=True)
-class Neighbour:
-    """What a robot knows of another: its latest pose and state."""
-
-    robot: str
-    x_m: float
-    y_m: float
-    vx_mps: float
-    vy_mps: float
-    age_s: float
-    mode: str = "moving"  # from its RobotState: idle/moving/paused/done/lost
-    paused_by: str = ""
-    wp: tuple[float, float] | None = None
-
-    @property
-    def active(self) -> bool:
-        """Still on its way to a goal (moving, or paused and about to move)."""
-        return self.mode in ("moving", "paused") and self.paused_by != "operator"
+ENTRY_POINTS = "clickswarm.policies"  # a lab's own policies: NAME = "package.module:ENTRY"
+CONSOLE_KEY = re.compile(r"^[a-z]$")  # a console key: one lower-case letter (shift: every robot)
 
 
 @dataclass(frozen=True)
@@ -83,7 +72,7 @@ class Observation:
 @dataclass(frozen=True)
 class Decision:
     go: bool
-    reason: str = ""  # "policy" or "right_of_way" when paused
+    reason: PausedBy = ""  # "policy" or "right_of_way" when paused
     send: tuple[RightOfWay, ...] = ()
     avoid: tuple[tuple[float, float], ...] = ()  # robots to plan around (right of way)
     # when going: follow this velocity (m/s, arena frame) instead of heading straight to
@@ -104,38 +93,70 @@ class Policy(Protocol):
     def reset(self, *, seed: int | None = None) -> None: ...
 
 
-@dataclass
-class _Entry:
-    factory: Callable[[str], Policy]
-    takes_argument: bool
-    help: str = field(default="")
+@dataclass(frozen=True)
+class Entry:
+    """A policy as the registry knows it; a policy module declares one as ``POLICY``."""
+
+    name: str  # the spec's head: ``fixed``, ``mined`` of ``mined:FILE``
+    factory: Callable[[str], Policy]  # the spec's argument (``FILE``; "" when none) -> policy
+    key: str  # the console key that sets it
+    help: str  # one line, for the console's "how to play"
+    takes_argument: bool = False  # the spec is NAME:ARGUMENT
 
 
-_REGISTRY: dict[str, _Entry] = {}
+@cache
+def registry() -> dict[str, Entry]:
+    """Every policy by name: the modules of this package that declare ``POLICY``, then the
+    entry points of group ``clickswarm.policies``; a name or a console key used twice, or
+    an entry point that is not an :class:`Entry`, is a ValueError naming where it came
+    from."""
+    found = []
+    for module in sorted(m.name for m in pkgutil.iter_modules(__path__)):
+        entry = getattr(importlib.import_module(f"{__name__}.{module}"), "POLICY", None)
+        if entry is not None:
+            found.append((f"module {__name__}.{module}", entry))
+    for point in entry_points(group=ENTRY_POINTS):
+        where = f"entry point {point.name} = {point.value} (group {ENTRY_POINTS})"
+        entry = point.load()
+        if isinstance(entry, Entry) and entry.name != point.name:
+            raise ValueError(f"policy {where}: names policy {entry.name!r}; expected the "
+                             "entry point's name")
+        found.append((where, entry))
+    known: dict[str, tuple[str, Entry]] = {}
+    for where, entry in found:
+        _check(where, entry, known.values())
+        known[entry.name] = (where, entry)
+    return {name: entry for name, (_, entry) in sorted(known.items())}
 
 
-def register(name: str, factory: Callable[[str], Policy], *, takes_argument: bool = False,
-             help: str = "") -> None:
-    _REGISTRY[name] = _Entry(factory, takes_argument, help)
+def _check(where: str, entry: object, known: Iterable[tuple[str, Entry]]) -> None:
+    if not isinstance(entry, Entry):
+        raise ValueError(f"policy {where}: expected a swarm.policies.Entry, got "
+                         f"{type(entry).__name__}")
+    if not CONSOLE_KEY.match(entry.key):
+        raise ValueError(f"policy {where}: console key {entry.key!r}; expected one "
+                         "lower-case letter")
+    for other_where, other in known:
+        if entry.name == other.name or entry.key == other.key:
+            raise ValueError(f"policy {where}: name {entry.name!r}, key {entry.key!r}; "
+                             f"{other_where} has name {other.name!r}, key {other.key!r}")
 
 
-def _load() -> dict[str, _Entry]:
-    """Every policy module imported (a module imported first registers only itself)."""
-    for module in POLICY_MODULES:
-        importlib.import_module(f"swarm.policies.{module}")
-    return _REGISTRY
+def entries() -> list[Entry]:
+    """Every policy, by name."""
+    return list(registry().values())
 
 
 def names() -> list[str]:
-    return sorted(_load())
+    return list(registry())
 
 
 def make(spec: str) -> Policy:
     """A policy from its spec: ``none``, ``fixed``, ``ttc``, ``orca``, ``mined:FILE``."""
     name, _, argument = spec.partition(":")
-    entry = _load().get(name)
+    entry = registry().get(name)
     if entry is None:
-        known = [n + (":FILE" if _REGISTRY[n].takes_argument else "") for n in names()]
+        known = [e.name + (":FILE" if e.takes_argument else "") for e in entries()]
         raise ValueError(f"policy {spec!r}: unknown; expected one of {', '.join(known)}")
     if entry.takes_argument and not argument:
         raise ValueError(f"policy {spec!r}: expected {name}:FILE")

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 from swarm.auction import robot_order
 from swarm.messages import RightOfWay
-from swarm.policies import Decision, Observation, register
+from swarm.policies import Decision, Entry, Observation
 from swarm.policies.geometry import alteration_cost
 
 RANGE_M = 0.35
@@ -110,5 +110,5 @@ class FixedRange:
         return Decision(go, "right_of_way", tuple(send), tuple(avoid) if go else ())
 
 
-register("fixed", lambda _arg: FixedRange(),
-         help="the paper's fixed-range right-of-way policy (35 cm)")
+POLICY = Entry("fixed", lambda _arg: FixedRange(), key="f",
+               help="the paper's fixed-range right-of-way policy (35 cm)")

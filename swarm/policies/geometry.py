@@ -1,4 +1,5 @@
-"""Small geometry shared by the policies: detours around a robot, closest approach."""
+"""Small geometry shared by the policies: detours around a robot (the closest approach of
+two robots is :mod:`swarm.approach`)."""
 
 from __future__ import annotations
 
@@ -39,11 +40,3 @@ def alteration_cost(grid: Grid, me: tuple[float, float], goal: tuple[float, floa
     while still heading to the goal (inf if the other robot blocks the way)."""
     around = path_length(with_obstacles(grid, [other]), me, goal)
     return max(0.0, around - path_length(grid, me, goal))
-
-
-def closest_approach(p: tuple[float, float], v: tuple[float, float],
-                     horizon_s: float) -> tuple[float, float]:
-    """(time, distance) of closest approach for relative position p, velocity v."""
-    vv = v[0] * v[0] + v[1] * v[1]
-    t = 0.0 if vv < 1e-12 else min(max(-(p[0] * v[0] + p[1] * v[1]) / vv, 0.0), horizon_s)
-    return t, math.hypot(p[0] + v[0] * t, p[1] + v[1] * t)

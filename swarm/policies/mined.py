@@ -37,10 +37,12 @@ from __future__ import annotations
 
 import math
 
+from swarm.approach import closest_approach
 from swarm.arena import TOP_SPEED_MPS
 from swarm.auction import robot_order
-from swarm.features import HORIZON_S, Body, closest_approach, mode_code
-from swarm.policies import Decision, Neighbour, Observation, register
+from swarm.features import HORIZON_S, Body
+from swarm.neighbour import Neighbour
+from swarm.policies import Decision, Entry, Observation
 from swarm.tree import LEAF, MinedTree
 
 DWELL_S = 1.0
@@ -49,15 +51,10 @@ TIE_M = 0.02
 MODES = ("hold", "toggle")
 
 
-def own_body(obs: Observation) -> Body:
-    wx, wy = obs.waypoint if obs.waypoint is not None else (obs.x_m, obs.y_m)
-    return Body(obs.x_m, obs.y_m, obs.vx_mps, obs.vy_mps, wx, wy,
-                mode_code("paused" if obs.paused else "moving"))
-
-
-def neighbour_body(n: Neighbour) -> Body:
-    wx, wy = n.wp if n.wp is not None else (n.x_m, n.y_m)
-    return Body(n.x_m, n.y_m, n.vx_mps, n.vy_mps, wx, wy, mode_code(n.mode))
+def me(obs: Observation) -> Neighbour:
+    """This robot as the others know it: its pose, velocity, mode and next waypoint."""
+    return Neighbour(obs.robot, obs.x_m, obs.y_m, obs.vx_mps, obs.vy_mps,
+                     mode="paused" if obs.paused else "moving", wp=obs.waypoint)
 
 
 def tree_reach_m(tree: MinedTree) -> float:
@@ -85,11 +82,11 @@ def tree_reach_m(tree: MinedTree) -> float:
     return reach
 
 
-def gap_standing(still: Body, goes: Body) -> float:
+def gap_standing(still: Neighbour, goes: Neighbour) -> float:
     """How near ``goes``, on its course at top speed, comes to ``still`` standing (m)."""
-    vx, vy = goes.intended_velocity()
-    _, dca = closest_approach(still.x_m - goes.x_m, still.y_m - goes.y_m, -vx, -vy, HORIZON_S)
-    return float(dca)
+    vx, vy = Body.of(goes).intended_velocity()
+    return float(closest_approach(still.x_m - goes.x_m, still.y_m - goes.y_m, -vx, -vy,
+                                  HORIZON_S, signed=True).d_m)
 
 
 class MinedPolicy:
@@ -109,27 +106,26 @@ class MinedPolicy:
         self.paused = False
         self.since_s = -DWELL_S
 
-    def fires(self, own: Body, other: Body) -> bool:
+    def fires(self, own: Neighbour, other: Neighbour) -> bool:
         """The tree's verdict for ``own`` against ``other``: would the player click ``own``?"""
         return self.tree.predict(self.features.vector(own, other).tolist())
 
-    def holds(self, obs: Observation, me: Body, n: Neighbour) -> bool:
+    def holds(self, obs: Observation, own: Neighbour, n: Neighbour) -> bool:
         """The pair arbitration: does the pair (this robot, n) make this robot wait?"""
         if n.mode != "moving":
             return False          # paused: it gave way already; parked: planned around
-        them = neighbour_body(n)
-        if not self.fires(me, them):
+        if not self.fires(own, n):
             return False
-        if not self.fires(them, me):
+        if not self.fires(n, own):
             return True
-        mine, theirs = gap_standing(me, them), gap_standing(them, me)
+        mine, theirs = gap_standing(own, n), gap_standing(n, own)
         if abs(mine - theirs) > TIE_M:
             return mine > theirs
         return robot_order(obs.robot) > robot_order(n.robot)
 
     def _clicks(self, obs: Observation) -> bool:
-        me = own_body(obs)
-        return any(self.holds(obs, me, n) for n in obs.others.values())
+        own = me(obs)
+        return any(self.holds(obs, own, n) for n in obs.others.values())
 
     def _guard(self, obs: Observation) -> Decision | None:
         """The safety rule: None when clear, else pause or go around a paused robot."""
@@ -165,5 +161,5 @@ class MinedPolicy:
         return Decision(not self.paused, "policy")
 
 
-register("mined", MinedPolicy, takes_argument=True,
-         help="the mined decision tree: mined:FILE or mined:FILE@toggle")
+POLICY = Entry("mined", MinedPolicy, key="m", takes_argument=True,
+               help="the mined decision tree: mined:FILE or mined:FILE@toggle")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from swarm.policies import GO, Decision, Observation, register
+from swarm.policies import GO, Decision, Entry, Observation
 
 
 class NoPolicy:
@@ -16,4 +16,4 @@ class NoPolicy:
         pass
 
 
-register("none", lambda _arg: NoPolicy(), help="always go")
+POLICY = Entry("none", lambda _arg: NoPolicy(), key="n", help="always go")

@@ -50,8 +50,9 @@ import math
 import pyrvo
 
 from swarm.arena import TOP_SPEED_MPS, Arena, Wall
+from swarm.neighbour import Neighbour
 from swarm.planner import NoPath, line_of_sight, plan
-from swarm.policies import GO, Decision, Neighbour, Observation, register
+from swarm.policies import GO, Decision, Entry, Observation
 from swarm.policies.geometry import KEEP_OUT_M
 
 RADIUS_M = KEEP_OUT_M / 2  # robot radius 6 cm + 2 cm margin
@@ -94,17 +95,18 @@ class Orca:
     reach_m = NEIGHBOUR_M  # its neighbours, and (within 2 * KEEP_OUT_M) the parked in the way
 
     def __init__(self) -> None:
+        self.reset()
+
+    def reset(self, *, seed: int | None = None) -> None:
+        """Forget the simulator: the next decision builds a fresh one, as a new policy's."""
         self._sim: pyrvo.RVOSimulator | None = None
         self._arena: Arena | None = None
 
-    def reset(self, *, seed: int | None = None) -> None:
-        pass
-
     def _simulator(self, arena: Arena | None) -> pyrvo.RVOSimulator:
-        """One RVO2 simulator per arena, its walls processed once. Its agents are kept and
-        moved each tick, never removed: pyrvo 0.4.3's ``clear_agents`` frees the agents but
-        leaves them in RVO2's k-d tree, which only ever appends, so the next step reads
-        freed memory."""
+        """One RVO2 simulator per arena (a new one after a reset), its walls processed once.
+        Its agents are kept and moved each tick, never removed: pyrvo 0.4.3's
+        ``clear_agents`` frees the agents but leaves them in RVO2's k-d tree, which only
+        ever appends, so the next step reads freed memory."""
         if self._sim is None or arena != self._arena:
             sim = pyrvo.RVOSimulator()
             for wall in arena.walls if arena is not None else ():
@@ -166,5 +168,5 @@ class Orca:
         return (n.x_m - obs.x_m) * preferred[0] + (n.y_m - obs.y_m) * preferred[1] > 0
 
 
-register("orca", lambda _arg: Orca(),
-         help="ORCA (RVO2) over the neighbours known from the bus; steers a velocity")
+POLICY = Entry("orca", lambda _arg: Orca(), key="o",
+               help="ORCA (RVO2) over the neighbours known from the bus; steers a velocity")

@@ -14,10 +14,12 @@ from __future__ import annotations
 
 import math
 
+from swarm.approach import closest_approach
 from swarm.arena import TOP_SPEED_MPS
 from swarm.auction import robot_order
-from swarm.policies import GO, Decision, Neighbour, Observation, register
-from swarm.policies.geometry import KEEP_OUT_M, closest_approach
+from swarm.neighbour import Neighbour
+from swarm.policies import GO, Decision, Entry, Observation
+from swarm.policies.geometry import KEEP_OUT_M
 
 HORIZON_S = 4.0
 LOOK_M = 1.0
@@ -59,8 +61,8 @@ class TimeToCollision:
         v = (vj[0] - vi[0], vj[1] - vi[1])
         if p[0] * v[0] + p[1] * v[1] >= 0 and math.hypot(*p) >= KEEP_OUT_M:
             return None  # not closing in
-        t, dmin = closest_approach(p, v, self.horizon_s)
-        if dmin >= KEEP_OUT_M or t >= self.horizon_s:
+        near = closest_approach(p[0], p[1], v[0], v[1], self.horizon_s)
+        if near.d_m >= KEEP_OUT_M or near.t_s >= self.horizon_s:
             return None
         if vj == (0.0, 0.0):
             return True
@@ -92,5 +94,5 @@ class TimeToCollision:
         return Decision(True, avoid=tuple(avoid))
 
 
-register("ttc", lambda _arg: TimeToCollision(),
-         help="pause the robot that would reach a predicted closest approach second")
+POLICY = Entry("ttc", lambda _arg: TimeToCollision(), key="t",
+               help="pause the robot that would reach a predicted closest approach second")

@@ -111,8 +111,8 @@
     } else if (/^Digit[1-9]$/.test(e.code)) {
       const id = robotIds()[Number(e.code.slice(5)) - 1];
       if (id) { game.selected = id; dirty = true; notice(`selected ${id}`); }
-    } else if ("nftom".includes(key) && key.length === 1) {
-      if (key === "m" && !game.hello.mined) {
+    } else if (policyByKey(key)) {
+      if (policyByKey(key).name === "mined" && !game.hello.mined) {
         notice("no mined policy: start the console with --mined FILE");
         return;
       }
@@ -122,6 +122,20 @@
     }
   });
 
+  // the policies the keys set, and their help, as the server's registry has them
+  function policyByKey(key) {
+    return game.hello.policies.find((p) => p.key === key);
+  }
+  function showPolicies() {
+    document.getElementById("policies").replaceChildren(...game.hello.policies.map((p) => {
+      const li = document.createElement("li");
+      const kbd = document.createElement("kbd");
+      kbd.textContent = p.key;
+      li.append(kbd, ` ${p.name}: ${p.help}`);
+      return li;
+    }));
+  }
+
   function onMessage(msg) {
     if (msg.type === "hello") {  // a new game (a study's next one) starts the page over
       Object.assign(game, { hello: msg, poses: {}, states: {}, paths: {}, visited: new Set(),
@@ -129,6 +143,7 @@
                             study: msg.study });
       document.getElementById("config").textContent = `config ${msg.config}`;
       document.getElementById("log").replaceChildren();
+      showPolicies();
       showStudy();
       fit();
     } else if (msg.type === "study") {
