@@ -74,6 +74,16 @@ from swarm.messages import (
     encode,
 )
 from swarm.neighbour import Neighbour
+from swarm.options import (
+    CONFIG,
+    REQUIRED,
+    ROBOTS,
+    SEED,
+    add_arguments,
+    from_args,
+    opt,
+    shared,
+)
 from swarm.planner import NoPath, plan
 from swarm.policies import Decision, Observation
 from swarm.policies.geometry import with_obstacles
@@ -105,22 +115,41 @@ class _Report:
 
 @dataclass(frozen=True)
 class AgentOptions:
-    robot: str
-    config: str = "A"
-    robots: int | None = None
-    policy: str = "none"
-    seed: int = 0
-    pose_source: str = "sim"
-    drive: str = "sim"  # sim, or ros2:NAMESPACE
-    ros2_wire: str = "rmw_zenoh"
-    ros2_domain: int | None = None  # None: ROS_DOMAIN_ID, else 0
-    odom_origin: str | None = None  # X,Y,YAW of the odom frame; None: the start place
-    cmd_topic: str = "cmd_vel"  # relative to the namespace, or absolute
-    odom_topic: str = "odom"
-    cmd_type: str = "auto"  # auto, twist or twist_stamped
-    cmd_frame: str = "base_link"  # a TwistStamped's frame_id
+    """An agent's flags (:mod:`swarm.options`: the parser and a launcher's argv come from
+    these fields)."""
+
+    robot: str = opt(REQUIRED, "robot id, e.g. r1", flag="--id")
+    config: str = shared(CONFIG)
+    robots: int | None = shared(ROBOTS)
+    policy: str = opt("none", "collision-avoidance policy: none, fixed, ttc, orca, "
+                      "mined:FILE[@toggle]")
+    seed: int = shared(SEED)
+    pose_source: str = opt("", "steer by the drive's own report (sim truth; odom: a ROS 2 "
+                           "robot's odometry) or by the tracker's poses (default: sim, or odom "
+                           "for ros2)", choices=POSE_SOURCES)
+    drive: str = opt("sim", "the body: simulated, or the ROS 2 base in NAMESPACE (e.g. "
+                     "ros2:/tb1), on its --cmd-topic and --odom-topic",
+                     metavar="sim|ros2:NAMESPACE")
+    ros2_wire: str = opt("rmw_zenoh", "ROS 2 on zenoh: rmw_zenoh's keys, or "
+                         "zenoh-bridge-ros2dds's", choices=ros2.WIRES)
+    ros2_domain: int | None = opt(None, "ROS domain id (default: ROS_DOMAIN_ID, else 0)")
+    odom_origin: str | None = opt(None, "arena pose (m, m, rad) of the robot's odom frame "
+                                  "(default: its start place)", metavar="X,Y,YAW")
+    cmd_topic: str = opt("cmd_vel", "the base's command topic, relative to its namespace or "
+                         "absolute (diff_drive_controller/cmd_vel for ros2_control)",
+                         metavar="TOPIC")
+    odom_topic: str = opt("odom", "the base's odometry topic, as --cmd-topic "
+                          "(diff_drive_controller/odom for ros2_control)", metavar="TOPIC")
+    cmd_type: str = opt("auto", "the command type the base takes: Twist (Humble), "
+                        "TwistStamped (ros2_control on Jazzy and later), or auto: the type of "
+                        "the base's own subscription on the rmw_zenoh wire; the bridge wire "
+                        "has no such token, there auto sends Twist (a TwistStamped base: "
+                        "twist_stamped)", metavar="|".join(ros2.CMD_TYPES))
+    cmd_frame: str = opt("base_link", "the frame_id of a TwistStamped", metavar="FRAME")
 
     def __post_init__(self) -> None:
+        if not self.pose_source:
+            object.__setattr__(self, "pose_source", "sim" if self.drive == "sim" else "odom")
         if self.pose_source not in POSE_SOURCES:
             raise ValueError(f"--pose-source {self.pose_source}: expected one of "
                              f"{', '.join(POSE_SOURCES)}")
@@ -606,37 +635,6 @@ def main(options: AgentOptions, bus_options: bus.BusOptions,
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("agent", help="run one robot (simulated or a ROS 2 base) in a game")
-    p.add_argument("--id", required=True, help="robot id, e.g. r1")
-    p.add_argument("--config", default="A", help="game configuration: name or TOML file")
-    p.add_argument("--robots", type=int, help="number of robots (default: the configuration's)")
-    p.add_argument("--policy", default="none", help="collision-avoidance policy spec")
-    p.add_argument("--seed", type=int, default=0, help="seed for the start-pose noise")
-    p.add_argument("--drive", default="sim", metavar="sim|ros2:NAMESPACE",
-                   help="the body: simulated, or the ROS 2 base in NAMESPACE (e.g. "
-                   "ros2:/tb1), on its --cmd-topic and --odom-topic")
-    p.add_argument("--pose-source", choices=POSE_SOURCES, default=None,
-                   help="steer by the drive's own report (sim truth; odom: a ROS 2 robot's "
-                   "odometry) or by the tracker's poses (default: sim, or odom for ros2)")
-    ros2.add_wire_arguments(p)
-    p.add_argument("--odom-origin", metavar="X,Y,YAW",
-                   help="arena pose of the robot's odom frame (default: its start place)")
-    p.add_argument("--cmd-topic", default="cmd_vel", metavar="TOPIC",
-                   help="the base's command topic, relative to its namespace or absolute "
-                   "(default cmd_vel; diff_drive_controller/cmd_vel for ros2_control)")
-    p.add_argument("--odom-topic", default="odom", metavar="TOPIC",
-                   help="the base's odometry topic, as --cmd-topic (default odom; "
-                   "diff_drive_controller/odom for ros2_control)")
-    p.add_argument("--cmd-type", default="auto", metavar="|".join(ros2.CMD_TYPES),
-                   help="the command type the base takes: Twist (Humble), TwistStamped "
-                   "(ros2_control on Jazzy and later), or auto: the type of the base's own "
-                   "subscription on the rmw_zenoh wire; the bridge wire has no such token, "
-                   "there auto sends Twist (a TwistStamped base: twist_stamped)")
-    p.add_argument("--cmd-frame", default="base_link", metavar="FRAME",
-                   help="the frame_id of a TwistStamped (default base_link)")
+    add_arguments(p, AgentOptions)
     bus.add_bus_arguments(p)
-    p.set_defaults(func=lambda a: main(
-        AgentOptions(a.id, a.config, a.robots, a.policy, a.seed,
-                     a.pose_source or ("sim" if a.drive == "sim" else "odom"), a.drive,
-                     a.ros2_wire, a.ros2_domain, a.odom_origin, a.cmd_topic, a.odom_topic,
-                     a.cmd_type, a.cmd_frame),
-        bus.BusOptions.from_args(a)))
+    p.set_defaults(func=lambda a: main(from_args(AgentOptions, a), bus.BusOptions.from_args(a)))

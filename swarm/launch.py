@@ -38,9 +38,26 @@ import msgspec
 
 from swarm import bus, policies, ros2
 from swarm import team as team_file
+from swarm.agent import AgentOptions
 from swarm.arena import load_game
 from swarm.host import die_with_parent, free_port, http_ok, port_problem, wait_for, wait_port
-from swarm.world import LOOKAHEAD_TICKS, format_summary
+from swarm.options import (
+    CONFIG,
+    DT,
+    LOOKAHEAD,
+    MAX_SIM_TIME,
+    MODE,
+    ROBOTS,
+    SEED,
+    SPEED,
+    add_arguments,
+    argv_of,
+    derive,
+    opt,
+    shared,
+)
+from swarm.ros2_robot import RobotOptions
+from swarm.world import WorldOptions, format_summary
 
 log = logging.getLogger(__name__)
 
@@ -145,32 +162,50 @@ class Children:
 @dataclass(frozen=True)
 class PlayOptions:
     """One game as ``play`` runs it: each field is a ``play`` flag of the same name (and
-    a key of a team file, :mod:`swarm.team`); the defaults here are the only ones."""
+    a key of a team file, :mod:`swarm.team`); the defaults here are the only ones, and
+    the world's, agents' and stand-ins' options are made from them (:func:`derive`)."""
 
-    config: str = "A"
-    robots: int | None = None
-    policy: str = "none"
-    seed: int = 0
-    mode: str = ""  # lockstep or realtime; "": realtime when a robot is a ROS 2 base
-    max_sim_time_s: float = 600.0
-    dt_s: float = 0.1
-    session: str = "default"
+    config: str = shared(CONFIG)
+    robots: int | None = shared(ROBOTS)
+    policy: str = opt("none", "policy for all robots (none, fixed, ttc, orca, "
+                      "mined:FILE[@toggle]) or r1=fixed,r2=ttc,... (others none)")
+    seed: int = shared(SEED)
+    mode: str = shared(MODE, default="", help="lockstep (reproducible, as fast as it goes; "
+                       "the default) or realtime (wall time; the default when a robot is a "
+                       "ROS 2 base)")
+    max_sim_time_s: float = shared(MAX_SIM_TIME)
+    dt_s: float = shared(DT)
+    speed: float = shared(SPEED)
+    lookahead: int = shared(LOOKAHEAD)
+    session: str = opt("default", "session name on the bus: keys under clickswarm/<session>/")
     connect: str | None = None  # an endpoint: join that router instead of starting one
-    listen: str | None = None  # the game's own router (the world) listens here
     zenoh_config: str | None = None  # every child's --zenoh-config (the world's too)
-    record: str | None = None  # .rrd file
-    viewer: str | None = None  # spawn or URL (without record: recorded to a temporary file)
-    tracker: str | None = None  # a tracker --source, e.g. synthetic
-    tracker_grid: str | None = None  # the tracker's camera grid file (None: built in)
-    tracker_scale: float = 0.5
-    operator: str | None = None  # web or scripted:NAME
-    port: int = 8080
-    mined: str | None = None  # the policy file the console's m key uses
-    speed: float = 1.0  # realtime: sim seconds per wall second
-    drive: str = "sim"  # sim, or ros2: a stand-in ROS 2 base per robot, driven over the wire
-    ros2_wire: str = "rmw_zenoh"
-    ros2_domain: int | None = None
-    lookahead: int = LOOKAHEAD_TICKS  # lockstep: ticks at most in one window (world --lookahead)
+    listen: str | None = opt(None, "the game's own bus listens here (e.g. tcp/0.0.0.0:7447, "
+                             "for robots on other hosts) instead of a free loopback port",
+                             metavar="ENDPOINT")
+    record: str | None = opt(None, "record the game with rerun", metavar="FILE.rrd")
+    viewer: str | None = opt(None, "also stream the game to a rerun viewer: spawn one, serve "
+                             "rerun's web viewer on 127.0.0.1 (web: prints its URL, serves "
+                             "until Ctrl-C), or a URL such as "
+                             "rerun+http://127.0.0.1:9876/proxy; without --record the game "
+                             "is recorded to a temporary file", metavar="spawn|web|URL")
+    tracker: str | None = opt(None, "steer by the camera tracker's poses: synthetic, "
+                              "video:PATH or device:N", metavar="SOURCE")
+    tracker_grid: str | None = opt(None, "the tracker's camera grid (clickswarm tracker "
+                                   "calibrate writes one; default: built in)", metavar="FILE")
+    tracker_scale: float = opt(0.5, "tracker frame scale for synthetic frames")
+    operator: str | None = opt(None, "a web console a person plays in, or a scripted player",
+                               metavar="web|scripted:PERSONA")
+    port: int = opt(8080, "web console port")
+    mined: str | None = opt(None, "policy file for the console's m key", metavar="FILE")
+    drive: str = opt("sim", "sim bodies, or a stand-in ROS 2 base per robot (clickswarm "
+                     "ros2-robot, namespace /<id>) driven over the ROS 2 wire; a team file's "
+                     "robots with drive = \"ros2:NS\" are real bases and get no stand-in",
+                     choices=("sim", "ros2"))
+    ros2_wire: str = opt("rmw_zenoh", "with --drive ros2: ROS 2 on zenoh, rmw_zenoh's keys or "
+                         "zenoh-bridge-ros2dds's", choices=ros2.WIRES)
+    ros2_domain: int | None = opt(None, "with --drive ros2: ROS domain id (default: "
+                                  "ROS_DOMAIN_ID, else 0)")
     # the agent flags of the robots a team file names (the others: simulated, or stand-ins)
     agents: Mapping[str, team_file.Robot] = field(default_factory=dict)
 
@@ -191,12 +226,12 @@ class PlayOptions:
 def check(o: PlayOptions) -> dict[str, str]:
     """Every flag a child would check, checked before any process starts; returns the team's
     policies. ValueError names what is wrong."""
-    from swarm.world import WorldOptions
-
     game = load_game(o.config, o.robots)
     ids = [r.id for r in game.robots]
     team = policies.parse_team(o.policy, ids)
     team.update(check_agents(o, ids))
+    for robot in ids:
+        agent_of(robot, o, team[robot])
     bus.make_config(bus_options(o))  # a bad --connect or --zenoh-config
     if o.listen is not None:
         if o.connect:
@@ -204,8 +239,7 @@ def check(o: PlayOptions) -> dict[str, str]:
                              "either has a bus of its own (--listen) or joins one (--connect)")
         bus.make_config(bus.BusOptions(listen=(o.listen,), zenoh_config=o.zenoh_config),
                         "router")
-    WorldOptions(o.config, o.robots, o.mode, o.dt_s, o.max_sim_time_s, o.seed, speed=o.speed,
-                 lookahead=o.lookahead)
+    world_of(o)
     if o.operator == "web":
         if not 0 < o.port < 65536:
             raise ValueError(f"--port {o.port}: expected 1-65535")
@@ -260,24 +294,35 @@ def check_agents(o: PlayOptions, ids: list[str]) -> dict[str, str]:
                 raise ValueError(f"no such robot in game {o.config} ({', '.join(ids)})")
             if flags.policy is not None:
                 own[robot] = policies.parse_team(flags.policy, [robot])[robot]
-            agent_options(robot, o, flags)
+            agent_of(robot, o, own.get(robot, "none"))
         except ValueError as exc:
             raise ValueError(f"$.robots.{robot}: {exc}") from None
     return own
 
 
-def agent_options(robot: str, o: PlayOptions, flags: team_file.Robot) -> list[str]:
-    """The agent flags of a robot the team file names, checked as the agent checks them."""
-    from swarm.agent import AgentOptions
+def world_of(o: PlayOptions, wait_for: tuple[str, ...] = (),
+             summary: str | None = None) -> WorldOptions:
+    """The world of the game, from the game's own options (checked as the world checks
+    them); with ROS 2 robots, no truth: the referee judges the poses they steer by."""
+    return derive(WorldOptions, o, wait_for=wait_for, summary=summary,
+                  referee="pose" if o.ros2() else "truth")
 
-    given = {f.name: getattr(flags, f.name) for f in msgspec.structs.fields(flags)
-             if f.name != "policy" and getattr(flags, f.name) is not None}
-    if "pose_source" not in given:
-        given["pose_source"] = "tracker" if o.tracker else \
-            "sim" if flags.drive == "sim" else "odom"
-    AgentOptions(robot, **given)
-    return [arg for name, value in given.items()
-            for arg in (f"--{name.replace('_', '-')}", str(value))]
+
+def agent_of(robot: str, o: PlayOptions, policy: str) -> AgentOptions:
+    """A robot's agent: as the team file says (its agent flags), else simulated, or
+    driving its stand-in base with ``--drive ros2``; by the tracker's poses with one."""
+    flags = o.agents.get(robot)
+    body: dict[str, Any] = {}
+    if flags is not None:
+        body = {f.name: getattr(flags, f.name) for f in msgspec.structs.fields(flags)
+                if f.name != "policy" and getattr(flags, f.name) is not None}
+    elif o.drive == "ros2":
+        body = {"drive": f"ros2:/{robot}", "ros2_wire": o.ros2_wire,
+                "ros2_domain": o.ros2_domain}
+    if o.tracker:
+        body.setdefault("pose_source", "tracker")
+    return AgentOptions(robot, config=o.config, robots=o.robots, seed=o.seed, policy=policy,
+                        **body)
 
 
 def own_bus(o: PlayOptions) -> tuple[str | None, str, int | None]:
@@ -317,11 +362,10 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
     team = check(o)
     if o.connect:
         bus.probe_session(bus_options(o))
-    ros2_flags = [] if o.drive != "ros2" else ["--ros2-wire", o.ros2_wire] + \
-        (["--ros2-domain", str(o.ros2_domain)] if o.ros2_domain is not None else [])
     common = ["--session", o.session,
               *(["--zenoh-config", o.zenoh_config] if o.zenoh_config else [])]
-    flags = ["-q"] if verbose < 0 else ["-v"] * verbose
+    # the children's own lines with -v (play's say what started, where the bus is)
+    flags = ["-q"] if verbose < 1 else ["-v"] * verbose
     previous = signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
     with tempfile.TemporaryDirectory(prefix="clickswarm-") as tmp:
         children = Children(Path(tmp))
@@ -338,13 +382,8 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
                 ([f"operator:scripted-{o.operator.removeprefix('scripted:')}"]
                  if o.operator not in (None, "web") else [])
             world = children.start("world", "world", [
-                *flags, "world", *game_args, "--mode", o.mode, "--seed", str(o.seed),
-                "--dt", str(o.dt_s), "--max-sim-time", str(o.max_sim_time_s),
-                "--summary", str(summary_file), "--speed", str(o.speed),
-                "--lookahead", str(o.lookahead),
-                *(connect if listen is None else ["--listen", listen, *common]),
-                *(f"--wait-for={w}" for w in wait_for),
-                *(["--referee", "pose"] if o.ros2() else [])])
+                *flags, "world", *argv_of(world_of(o, tuple(wait_for), str(summary_file))),
+                *(connect if listen is None else ["--listen", listen, *common])])
             if port is not None:
                 wait_port(port)
             print(listen_in(endpoint, o.session, o.zenoh_config), file=sys.stderr, flush=True)
@@ -367,19 +406,14 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
                     *flags, "operator", "--scripted", persona, "--seed", str(o.seed),
                     *game_args, *connect])
             pids = {}
-            pose_source = ["--pose-source", "tracker"] if o.tracker else []
             for robot in team:
-                body = pose_source
-                if robot in o.agents:  # the team file says what it is
-                    body = agent_options(robot, o, o.agents[robot])
-                elif o.drive == "ros2":
-                    children.start("ros2-robot", robot, [
-                        *flags, "ros2-robot", "--namespace", f"/{robot}", *game_args,
-                        "--robot", robot, "--speed", str(o.speed), *ros2_flags, *connect])
-                    body = [*pose_source, "--drive", f"ros2:/{robot}", *ros2_flags]
+                if o.drive == "ros2" and robot not in o.agents:  # its stand-in base
+                    children.start("ros2-robot", robot, [*flags, "ros2-robot", *argv_of(
+                        derive(RobotOptions, o, namespace=f"/{robot}", robot=robot)),
+                        *connect])
                 pids[robot] = children.start("agent", robot, [
-                    *flags, "agent", "--id", robot, *game_args, "--policy", team[robot],
-                    "--seed", str(o.seed), *body, *connect]).pid
+                    *flags, "agent", *argv_of(agent_of(robot, o, team[robot])),
+                    *connect]).pid
             if o.operator == "web":
                 url = f"http://127.0.0.1:{o.port}/"
                 wait_until(lambda: http_ok(url), children, f"the console at {url}")
@@ -426,7 +460,6 @@ def comparable(summary: dict[str, Any]) -> dict[str, Any]:
     return s
 
 
-DEFAULTS = PlayOptions()
 FIELDS = {f.name for f in dataclasses.fields(PlayOptions)}
 
 
@@ -519,57 +552,14 @@ def add_join_arguments(parser: argparse.ArgumentParser, starts: str, *aliases: s
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    """``play``'s flags carry no defaults of their own (:data:`DEFAULTS` has them): a flag
-    not given is not in the parsed arguments, so a team file's key stands unless the
-    command line gives the flag."""
-    d = DEFAULTS
+    """``play``'s flags carry no defaults of their own (:class:`PlayOptions` has them): a
+    flag not given is not in the parsed arguments, so a team file's key stands unless
+    the command line gives the flag."""
     p = sub.add_parser("play", argument_default=argparse.SUPPRESS,
                        help="run one game: router, world and one process per robot")
     p.add_argument("--team", metavar="FILE.toml", help="a team file: the game, the bus and "
                    "which robot is which (examples/); flags given here override its keys")
-    p.add_argument("--config", help="game configuration: A, C, D, intersect, close, or a "
-                   f"TOML file (default {d.config})")
-    p.add_argument("--robots", type=int, help="number of robots (default: the configuration's)")
-    p.add_argument("--policy", help="policy for all robots (none, fixed, ttc, orca, "
-                   "mined:FILE[@toggle]) or r1=fixed,r2=ttc,... (others none; "
-                   f"default {d.policy})")
-    p.add_argument("--seed", type=int, help=f"seed for start-pose noise (default {d.seed})")
-    p.add_argument("--mode", choices=["lockstep", "realtime"],
-                   help="lockstep (default; reproducible, as fast as it goes) or realtime "
-                   "(default when a robot is a ROS 2 base)")
-    p.add_argument("--max-sim-time", dest="max_sim_time_s", type=float, metavar="S",
-                   help=f"end the game at S sim s (default {d.max_sim_time_s:g})")
-    p.add_argument("--dt", dest="dt_s", type=float, metavar="S",
-                   help=f"tick length in sim seconds (default {d.dt_s:g})")
-    p.add_argument("--speed", type=float,
-                   help=f"realtime mode: sim seconds per wall second (default {d.speed:g})")
-    p.add_argument("--lookahead", type=int, metavar="TICKS",
-                   help="lockstep: step robots that cannot meet up to this many ticks at once "
-                   f"(default {d.lookahead}; 1: one tick at a time; the game is the same)")
-    p.add_argument("--session", help=f"session name on the bus (default {d.session})")
+    add_arguments(p, PlayOptions, defaults=False)
     add_join_arguments(p, "a bus of its own, the world its router", "--router")
-    p.add_argument("--listen", metavar="ENDPOINT", help="the game's own bus listens here "
-                   "(e.g. tcp/0.0.0.0:7447, for robots on other hosts) instead of a free "
-                   "loopback port")
-    p.add_argument("--record", metavar="FILE.rrd", help="record the game with rerun")
-    p.add_argument("--viewer", metavar="spawn|web|URL", help="also stream the game to a rerun "
-                   "viewer: spawn one, serve rerun's web viewer on 127.0.0.1 (web: prints its "
-                   "URL, serves until Ctrl-C), or a URL such as rerun+http://127.0.0.1:9876/proxy;"
-                   " without --record the game is recorded to a temporary file")
-    p.add_argument("--tracker", metavar="SOURCE", help="steer by the camera tracker's poses: "
-                   "synthetic, video:PATH or device:N")
-    p.add_argument("--tracker-grid", metavar="FILE", help="the tracker's camera grid "
-                   "(clickswarm tracker calibrate writes one; default: built in)")
-    p.add_argument("--tracker-scale", type=float,
-                   help=f"tracker frame scale for synthetic frames (default {d.tracker_scale})")
-    p.add_argument("--operator", metavar="web|scripted:PERSONA",
-                   help="a web console a person plays in, or a scripted player")
-    p.add_argument("--port", type=int, help=f"web console port (default {d.port})")
-    p.add_argument("--mined", metavar="FILE", help="policy file for the console's m key")
-    p.add_argument("--drive", choices=["sim", "ros2"],
-                   help="sim bodies (default), or a stand-in ROS 2 base per robot (clickswarm "
-                   "ros2-robot, namespace /<id>) driven over the ROS 2 wire; a team file's "
-                   "robots with drive = \"ros2:NS\" are real bases and get no stand-in")
-    ros2.add_wire_arguments(p, "with --drive ros2: ", defaults=False)
     p.add_argument("--json", action="store_true", help="end with the summary as one JSON line")
     p.set_defaults(func=_play_command)

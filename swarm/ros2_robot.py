@@ -41,6 +41,7 @@ from typing import Any
 from swarm import bus, ros2
 from swarm.arena import TOP_SPEED_MPS, load_game
 from swarm.drive import MAX_TURN_RADPS, wrap
+from swarm.options import CONFIG, ROBOTS, SPEED, add_arguments, check_speed, from_args, opt, shared
 
 log = logging.getLogger(__name__)
 
@@ -97,21 +98,30 @@ class DiffDriveBase:
 
 @dataclass(frozen=True)
 class RobotOptions:
-    namespace: str = "/tb1"
-    config: str = "A"
-    robot: str = "r1"
-    robots: int | None = None
-    wire: str = "rmw_zenoh"
-    domain: int | None = None
-    speed: float = 1.0
-    cmd_topic: str = "cmd_vel"  # relative to the namespace, or absolute
-    odom_topic: str = "odom"
-    cmd_type: str = "twist"  # twist or twist_stamped: the one type it takes
-    stats: str | None = None  # a JSON file of its counts, written at exit
+    """The stand-in base's flags (:mod:`swarm.options`)."""
+
+    namespace: str = opt("/tb1", "the robot's ROS namespace")
+    config: str = shared(CONFIG, help="game configuration (for its start place and limits)")
+    robot: str = opt("r1", "which robot of the configuration it is", flag="--id",
+                     aliases=("--robot",))
+    robots: int | None = shared(ROBOTS)
+    ros2_wire: str = opt("rmw_zenoh", "ROS 2 on zenoh: rmw_zenoh's keys, or "
+                         "zenoh-bridge-ros2dds's", choices=ros2.WIRES)
+    ros2_domain: int | None = opt(None, "ROS domain id (default: ROS_DOMAIN_ID, else 0)")
+    speed: float = shared(SPEED, help="run the base's clock this many times faster than the "
+                          "wall (0 < S <= 100; a world played at --speed S)")
+    cmd_topic: str = opt("cmd_vel", "its command topic, relative to the namespace or absolute "
+                         "(diff_drive_controller/cmd_vel as ros2_control has it)",
+                         metavar="TOPIC")
+    odom_topic: str = opt("odom", "its odometry topic, as --cmd-topic", metavar="TOPIC")
+    cmd_type: str = opt("twist", "the one command type it takes: Twist (a Humble base) or "
+                        "TwistStamped (ros2_control's diff_drive_controller on Jazzy)",
+                        metavar="twist|twist_stamped")
+    stats: str | None = opt(None, "write its counts (commands, of another type, dropped, "
+                            "watchdog stops) and final pose as JSON at exit", metavar="FILE")
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.speed <= 100.0:
-            raise ValueError(f"--speed {self.speed}: expected 0 < speed <= 100")
+        check_speed(self.speed)
         ros2.topic_name(self.cmd_topic, "--cmd-topic")
         ros2.topic_name(self.odom_topic, "--odom-topic")
         ros2.check_cmd_type(self.cmd_type, "--cmd-type", tuple(ros2.COMMAND_TYPES))
@@ -131,7 +141,7 @@ def main(options: RobotOptions, bus_options: bus.BusOptions,
          stop: threading.Event | None = None) -> int:
     game = load_game(options.config, options.robots)
     start = game.start(options.robot, "--robot")
-    wire = ros2.Wire(options.wire, options.domain, options.namespace)
+    wire = ros2.Wire(options.ros2_wire, options.ros2_domain, options.namespace)
     ros2.BaseTopics(options.cmd_topic, options.odom_topic).check_distinct(wire)
     msgtype = ros2.COMMAND_TYPES[options.cmd_type]
     (other,) = set(ros2.COMMAND_TYPES.values()) - {msgtype}
@@ -200,27 +210,6 @@ def main(options: RobotOptions, bus_options: bus.BusOptions,
 def add_commands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("ros2-robot", help="a stand-in ROS 2 differential-drive base "
                        "(Twist or TwistStamped on cmd_vel in, Odometry on odom out)")
-    p.add_argument("--namespace", default="/tb1", help="the robot's ROS namespace")
-    p.add_argument("--config", default="A", help="game configuration (for its start place "
-                   "and limits)")
-    p.add_argument("--robot", default="r1", help="which robot of the configuration it is")
-    p.add_argument("--robots", type=int, help="number of robots (default: the configuration's)")
-    ros2.add_wire_arguments(p)
-    p.add_argument("--speed", type=float, default=1.0,
-                   help="run the base's clock this many times faster than the wall")
-    p.add_argument("--cmd-topic", default="cmd_vel", metavar="TOPIC",
-                   help="its command topic, relative to the namespace or absolute (default "
-                   "cmd_vel; diff_drive_controller/cmd_vel as ros2_control has it)")
-    p.add_argument("--odom-topic", default="odom", metavar="TOPIC",
-                   help="its odometry topic, as --cmd-topic (default odom)")
-    p.add_argument("--cmd-type", default="twist", metavar="twist|twist_stamped",
-                   help="the one command type it takes: Twist (a Humble base, the default) "
-                   "or TwistStamped (ros2_control's diff_drive_controller on Jazzy)")
-    p.add_argument("--stats", metavar="FILE",
-                   help="write its counts (commands, of another type, dropped, watchdog "
-                   "stops) and final pose as JSON at exit")
+    add_arguments(p, RobotOptions)
     bus.add_bus_arguments(p)
-    p.set_defaults(func=lambda a: main(
-        RobotOptions(a.namespace, a.config, a.robot, a.robots, a.ros2_wire, a.ros2_domain,
-                     a.speed, a.cmd_topic, a.odom_topic, a.cmd_type, a.stats),
-        bus.BusOptions.from_args(a)))
+    p.set_defaults(func=lambda a: main(from_args(RobotOptions, a), bus.BusOptions.from_args(a)))

@@ -62,6 +62,21 @@ from swarm.messages import (
     encode_robot_tick,
     poses_of,
 )
+from swarm.options import (
+    CONFIG,
+    DT,
+    LOOKAHEAD,
+    MAX_SIM_TIME,
+    MODE,
+    ROBOTS,
+    SEED,
+    SPEED,
+    add_arguments,
+    check_speed,
+    from_args,
+    opt,
+    shared,
+)
 from swarm.referee import REFEREE_SOURCES, Referee
 from swarm.relay import RELAY_MARGIN_M, audience
 
@@ -72,21 +87,32 @@ __all__ = ["LOOKAHEAD_TICKS", "RELAY_MARGIN_M", "World", "WorldOptions", "add_co
 log = logging.getLogger(__name__)
 
 STARTUP_TIMEOUT_S = 60.0
+FAREWELL_S = 1.0  # after game_end, the world waits this long at most for the team to go
 
 
 @dataclass(frozen=True)
 class WorldOptions:
-    config: str = "A"
-    robots: int | None = None
-    mode: str = "lockstep"
-    dt_s: float = 0.1
-    max_sim_time_s: float = 600.0
-    seed: int = 0
-    wait_for: tuple[str, ...] = ()  # "tracker", "operator:ID", "recorder" (within a slack)
-    summary: str | None = None
-    speed: float = 1.0  # realtime only: sim seconds per wall second
-    referee: str = "truth"  # judge collisions from truth poses, or (no truth) from poses
-    lookahead: int = LOOKAHEAD_TICKS  # lockstep: ticks at most in one window (World.window)
+    """The world's flags (:mod:`swarm.options`: the parser and the launcher's argv for it
+    come from these fields)."""
+
+    config: str = shared(CONFIG)
+    robots: int | None = shared(ROBOTS)
+    mode: str = shared(MODE)
+    dt_s: float = shared(DT)
+    max_sim_time_s: float = shared(MAX_SIM_TIME)
+    seed: int = shared(SEED)
+    wait_for: tuple[str, ...] = opt(
+        (), "wait for this process to join; in lockstep also wait for the tracker's and "
+        "scripted operators' report of each tick, and stay within "
+        f"{RECORDER_SLACK_S} sim s of what the recorder has on disk",
+        metavar="tracker|operator:ID|recorder")
+    summary: str | None = opt(None, "also write the game's summary here, as JSON",
+                              metavar="FILE")
+    speed: float = shared(SPEED)
+    referee: str = opt("truth", "judge collisions from sim truth, or from the poses the "
+                       "agents steer by (ROS 2 robots: there is no truth)",
+                       choices=REFEREE_SOURCES)
+    lookahead: int = shared(LOOKAHEAD)
 
     def __post_init__(self) -> None:
         if self.referee not in REFEREE_SOURCES:
@@ -96,8 +122,7 @@ class WorldOptions:
             raise ValueError(f"--mode {self.mode}: expected lockstep or realtime")
         if not (0.0 < self.dt_s <= 1.0):
             raise ValueError(f"--dt {self.dt_s}: expected 0 < dt <= 1 s")
-        if not (0.0 < self.speed <= 100.0):
-            raise ValueError(f"--speed {self.speed}: expected 0 < speed <= 100")
+        check_speed(self.speed)
         if not self.max_sim_time_s > 0:
             raise ValueError(f"--max-sim-time {self.max_sim_time_s}: expected > 0")
         if not 1 <= self.lookahead <= 100:
@@ -148,6 +173,7 @@ class World:
         self.late_ticks = 0  # realtime: ticks sent more than half a period after due
         self.max_late_s = 0.0
         self.rows: dict[str, list[msgspec.Raw]] = {}  # right of way, by the robot it is for
+        self.over = False  # game_end is out: a robot that goes now leaves, it is not lost
 
     @property
     def alive_others(self) -> set[str]:
@@ -193,7 +219,7 @@ class World:
     def _on_state(self, rel: str, msg: RobotState, raw: msgspec.Raw) -> None:
         robot = self.robots[msg.robot]
         robot.state, robot.payload = msg, raw
-        if robot.lost and msg.seq > robot.lost_at:
+        if robot.lost and msg.seq > robot.lost_at and not self.over:
             # it answered a tick sent after it was lost: it is back, whatever the
             # liveliness tokens said (their put and delete can cross after a cut link)
             self._rejoin(msg.robot)
@@ -228,7 +254,9 @@ class World:
         role, ident = parts[1], parts[2]
         if role == "agent" and ident in self.robots:
             robot = self.robots[ident]
-            if up and robot.lost:
+            if self.over:
+                robot.alive = up and not robot.lost
+            elif up and robot.lost:
                 self._rejoin(ident)
             elif up:
                 robot.alive = True
@@ -358,8 +386,20 @@ class World:
                 break
             self.seq += 1
         summary = self.summary(complete, time.monotonic() - started)
+        self.over = True
         self.publish(self.keys.event, Event(kind="game_end", t_s=self.t_s, detail=summary))
         return summary
+
+    def see_off(self, timeout_s: float = FAREWELL_S) -> list[str]:
+        """After ``game_end``: handle messages until every robot and every process of
+        ``--wait-for`` has gone (each exits on game_end, so its liveliness token going
+        says the event reached it), at most ``timeout_s``, so the world's session, the
+        game's router in ``play``, closes behind the last of them. Those still up."""
+        def still_up() -> list[str]:
+            return self.live() + sorted(set(self.options.wait_for) & self.alive_others)
+
+        self.pump(lambda: not still_up(), timeout_s)
+        return still_up()
 
     def _team_joined(self) -> bool:
         """Wait for every robot and every process of ``--wait-for``: True once they are
@@ -525,7 +565,9 @@ def main(options: WorldOptions, bus_options: bus.BusOptions,
             print(format_summary(summary), flush=True)
             if options.summary:
                 FilePath(options.summary).write_text(json.dumps(summary) + "\n")
-            time.sleep(0.2)  # let game_end reach everyone before the session closes
+            if left := world.see_off():
+                log.info("closing with %s still up %.0f s after game_end", ", ".join(left),
+                         FAREWELL_S)
         token.undeclare()
     if summary is None:
         return 130  # stopped by a signal before the game started
@@ -537,29 +579,6 @@ def main(options: WorldOptions, bus_options: bus.BusOptions,
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("world", help="run the clock, auctioneer and referee of a game")
-    p.add_argument("--config", default="A", help="game configuration: name or TOML file")
-    p.add_argument("--robots", type=int, help="number of robots (default: the configuration's)")
-    p.add_argument("--mode", default="lockstep", choices=["lockstep", "realtime"])
-    p.add_argument("--dt", type=float, default=0.1, help="tick length in sim seconds")
-    p.add_argument("--max-sim-time", type=float, default=600.0, help="end the game at S sim s")
-    p.add_argument("--seed", type=int, default=0, help="recorded in the summary")
-    p.add_argument("--wait-for", action="append", default=[],
-                   metavar="tracker|operator:ID|recorder",
-                   help="wait for this process to join; in lockstep also wait for the tracker's "
-                   "and scripted operators' report of each tick, and stay within "
-                   f"{RECORDER_SLACK_S} sim s of what the recorder has on disk")
-    p.add_argument("--summary", metavar="FILE", help="write the game summary JSON here")
-    p.add_argument("--referee", choices=REFEREE_SOURCES, default="truth",
-                   help="judge collisions from sim truth, or from the poses the agents steer "
-                   "by (ROS 2 robots: there is no truth)")
-    p.add_argument("--speed", type=float, default=1.0,
-                   help="realtime mode: sim seconds per wall second (default 1)")
-    p.add_argument("--lookahead", type=int, default=LOOKAHEAD_TICKS, metavar="TICKS",
-                   help="lockstep: send robots that cannot meet up to this many ticks at once "
-                   f"(default {LOOKAHEAD_TICKS}; 1: one tick at a time; the game is the same)")
+    add_arguments(p, WorldOptions)
     bus.add_bus_arguments(p)
-    p.set_defaults(func=lambda a: main(
-        WorldOptions(a.config, a.robots, a.mode, a.dt, a.max_sim_time, a.seed,
-                     tuple(a.wait_for), a.summary, a.speed, a.referee, a.lookahead),
-        bus.BusOptions.from_args(a)))
-
+    p.set_defaults(func=lambda a: main(from_args(WorldOptions, a), bus.BusOptions.from_args(a)))

@@ -130,7 +130,7 @@ def test_one_play_of_a_team_file_drives_a_real_base_beside_a_simulated_robot(
     try:
         with bus.open_session(bus.BusOptions(connect=(router,))) as watcher:
             sub = _command_keys(watcher, got)
-            done = subprocess.run([*CLI, "play", "--team", str(lab), "--json"],
+            done = subprocess.run([*CLI, "play", "--team", str(lab), "--json", "-v"],
                                   capture_output=True, text=True, timeout=120)
             sub.undeclare()
     finally:
