@@ -1,6 +1,6 @@
 """A hundred robots across four hosts, in real time: the game, and what each agent costs.
 
-Network namespaces (tests/netns.py's ``Hosts``, a router per host as the README
+Network namespaces (:mod:`swarm.netns`'s ``Hosts``, a router per host as the README
 recommends): the main router and the world on host r, ``--robots`` agents spread
 in equal blocks over ``--hosts`` hosts (r1..r25 on a, r26..r50 on b, ...), each
 host's agents connected to that host's router. Once every agent's liveliness
@@ -26,17 +26,18 @@ import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from netns import PORT, Hosts, bench_ready  # noqa: E402
+import zenoh  # noqa: E402
 
 from swarm import bus  # noqa: E402
 from swarm.arena import load_game  # noqa: E402
+from swarm.netns import PORT, Hosts, exit_on_sigterm, netns_available  # noqa: E402
 
 HOST_NAMES = "abcdefgh"
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
@@ -95,15 +96,29 @@ def placement(robots: int, hosts: int) -> dict[str, str]:
     return {f"r{i + 1}": names[i * hosts // robots] for i in range(robots)}
 
 
-def _wait_agents(session, keys: bus.Keys, robots: int, timeout: float) -> float:
+def _wait_agents(session: zenoh.Session, keys: bus.Keys, robots: int, timeout: float) -> float:
+    """Seconds until the liveliness tokens of ``robots`` agents are up (a liveliness
+    subscriber, the tokens up already coming first as its history)."""
     started = time.monotonic()
-    up: list[str] = []
-    while time.monotonic() - started < timeout:
-        up = bus.alive_ids(session, keys, "agent")
-        if len(up) >= robots:
-            return time.monotonic() - started
-        time.sleep(1.0)
-    raise TimeoutError(f"{len(up)} of {robots} agents up after {timeout:.0f} s")
+    up: set[str] = set()
+    changed = threading.Condition()
+
+    def on_token(sample: zenoh.Sample) -> None:
+        with changed:
+            if sample.kind == zenoh.SampleKind.PUT:
+                up.add(str(sample.key_expr))
+            else:
+                up.discard(str(sample.key_expr))
+            changed.notify_all()
+
+    sub = session.liveliness().declare_subscriber(keys.alive("agent"), on_token, history=True)
+    try:
+        with changed:
+            if not changed.wait_for(lambda: len(up) >= robots, timeout):
+                raise TimeoutError(f"{len(up)} of {robots} agents up after {timeout:.0f} s")
+    finally:
+        sub.undeclare()
+    return time.monotonic() - started
 
 
 def run(args: argparse.Namespace, tmp: Path) -> dict:
@@ -114,7 +129,6 @@ def run(args: argparse.Namespace, tmp: Path) -> dict:
         hosts.build()
         hosts.start_routers(tmp)
         routers = dict(zip(("r", *hosts.far), hosts.procs))
-        time.sleep(1.5)
         agents = {rid: hosts.run(h, "agent", "--id", rid, "--config", args.config, "--robots",
                                  str(args.robots), "--policy", "fixed",
                                  "--connect", hosts.endpoint(h), log=tmp / f"{rid}.log")
@@ -222,8 +236,11 @@ def main() -> int:
                      f"{len(HOST_NAMES)} hosts and at least one robot per host")
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(message)s")
-    if not bench_ready("hosts"):
+    why = netns_available()
+    if why:
+        print(f"hosts bench skipped: {why}")
         return 0
+    exit_on_sigterm()
     with tempfile.TemporaryDirectory() as tmp:
         try:
             result = run(args, Path(tmp))

@@ -1,6 +1,6 @@
 """Partitions: how soon the world sees a host whose link is cut, over many cuts.
 
-Network namespaces (tests/netns.py's ``Hosts``): the main router and the world on
+Network namespaces (:mod:`swarm.netns`'s ``Hosts``): the main router and the world on
 host r, agent r1 on host a, r2 and r3 on host b; ``--routers per-host`` (the
 default, the README's recommendation) gives hosts a and b a router of their own,
 ``--routers one`` has every process connect to r's router across its link. A
@@ -20,32 +20,58 @@ import argparse
 import logging
 import sys
 import tempfile
+import threading
 import time
+from collections.abc import Callable
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
-
-from conftest import Listener  # noqa: E402
-from netns import PORT, Hosts, bench_ready  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from swarm import bus, messages  # noqa: E402
+from swarm.netns import PORT, Hosts, exit_on_sigterm, netns_available  # noqa: E402
 
 
-def _wait_event(listen: Listener, kind: str, robot: str, since: float,
-                timeout: float) -> float | None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        for t, e in listen.timed(messages.Event):
-            if t > since and e.kind == kind and robot in e.robots:
-                return t
-        time.sleep(0.01)
-    return None
+class Timeline:
+    """When (monotonic time) each Event and each Tick of the clock reached this process."""
 
+    def __init__(self, session, keys: bus.Keys) -> None:
+        self.events: list[tuple[float, messages.Event]] = []
+        self.ticks: list[float] = []
+        self.changed = threading.Condition()
+        self.subs = [session.declare_subscriber(keys.event, self._on_event),
+                     session.declare_subscriber(keys.clock, self._on_tick)]
 
-def _longest_tick_gap(listen: Listener, start: float, end: float) -> float:
-    times = [start, *(t for t, _ in listen.timed(messages.Tick) if start < t < end), end]
-    return max(b - a for a, b in zip(times, times[1:]))
+    def _on_event(self, sample) -> None:
+        event = messages.decode(messages.Event, sample.payload.to_bytes())
+        with self.changed:
+            self.events.append((time.monotonic(), event))
+            self.changed.notify_all()
+
+    def _on_tick(self, sample) -> None:
+        with self.changed:
+            self.ticks.append(time.monotonic())
+            self.changed.notify_all()
+
+    def wait(self, found: Callable[[], float | None], timeout: float) -> float | None:
+        """What ``found()`` gives once it is not None (it is called as messages come, under
+        the timeline's lock), or None after ``timeout`` s."""
+        with self.changed:
+            return self.changed.wait_for(found, timeout)
+
+    def event(self, kind: str, robot: str, since: float, timeout: float) -> float | None:
+        """When the first Event ``kind`` about ``robot`` after ``since`` came (or None)."""
+        return self.wait(lambda: next((t for t, e in self.events if t > since
+                                       and e.kind == kind and robot in e.robots), None),
+                         timeout)
+
+    def longest_tick_gap(self, start: float, end: float) -> float:
+        with self.changed:
+            times = [start, *(t for t in self.ticks if start < t < end), end]
+        return max(b - a for a, b in zip(times, times[1:]))
+
+    def close(self) -> None:
+        for sub in self.subs:
+            sub.undeclare()
 
 
 def run(cuts: int, hold: float, host: str, speed: float, per_host: bool,
@@ -56,7 +82,6 @@ def run(cuts: int, hold: float, host: str, speed: float, per_host: bool,
     try:
         hosts.build()
         hosts.start_routers(tmp)
-        time.sleep(1.5)
         hosts.run("r", "world", "--config", "A", "--mode", "realtime", "--speed", str(speed),
                   "--max-sim-time", "600", "--connect", hosts.endpoint("r"),
                   log=tmp / "world.log")
@@ -66,27 +91,24 @@ def run(cuts: int, hold: float, host: str, speed: float, per_host: bool,
         robot = "r1" if host == "a" else "r2"
         with bus.open_session(bus.BusOptions(
                 connect=(f"tcp/{hosts.addr('t', 1)}:{PORT}",))) as session:
-            listen = Listener(session, bus.Keys(), ["event", "clock"])
-            deadline = time.monotonic() + 60
-            while time.monotonic() < deadline and not listen.of(messages.Tick):
-                time.sleep(0.05)
-            if not listen.of(messages.Tick):
+            timeline = Timeline(session, bus.Keys())
+            if timeline.wait(lambda: timeline.ticks[0] if timeline.ticks else None, 60) is None:
                 raise TimeoutError("the game across hosts did not start in 60 s")
             for i in range(cuts):
-                time.sleep(1.0)
+                time.sleep(1.0)  # pacing: a second of the whole team's game between cuts
                 hosts.set_link(host, up=False)
                 cut = time.monotonic()
-                lost = _wait_event(listen, "robot_lost", robot, cut, hold)
+                lost = timeline.event("robot_lost", robot, cut, hold)
                 hosts.set_link(host, up=True)
                 restored = time.monotonic()
-                gap = _longest_tick_gap(listen, cut, restored)
+                gap = timeline.longest_tick_gap(cut, restored)
                 found_all.append((None if lost is None else lost - cut, gap))
-                found = _wait_event(listen, "robot_found", robot, restored - 0.001, 15)
+                found = timeline.event("robot_found", robot, restored - 0.001, 15)
                 shown = "not seen" if lost is None else f"{lost - cut:.2f} s"
                 print(f"cut {i + 1:>2}: lost after {shown}; longest tick gap {gap:.2f} s; back "
                       f"{'never' if found is None else f'{found - restored:.2f} s'} after the "
                       f"link returned", flush=True)
-            listen.close()
+            timeline.close()
     finally:
         hosts.destroy()
     return found_all
@@ -104,8 +126,11 @@ def main() -> int:
                         help="realtime game speed (slow, so the game outlasts the cuts)")
     args = parser.parse_args()
     logging.basicConfig(level=logging.WARNING)
-    if not bench_ready("partition"):
+    why = netns_available()
+    if why:
+        print(f"partition bench skipped: {why}")
         return 0
+    exit_on_sigterm()
     with tempfile.TemporaryDirectory() as tmp:
         cuts = run(args.cuts, args.hold, args.host, args.speed, args.routers == "per-host",
                    Path(tmp))

@@ -6,7 +6,10 @@ their router, as ``clickswarm play`` runs them) it plays a game (``--config A
 --policy none`` unless told otherwise) and prints game ticks per second and sim
 seconds per wall second; then the same game one tick at a time (``--lookahead
 1``: the world sends no window of ticks to robots that cannot meet), whose
-summary must be the same (column ``same``).
+summary must be the same (column ``same``). The 3-robot row is the game
+tests/test_game.py plays (A, none, seed 1): its "game xRT" (sim seconds per wall
+second) is the speed the suite once asserted (at least 20; 166 on 2 shared cores at
+load 3), measured here beside its baselines instead.
 Baselines:
 
 - bare: the same topology and the one-tick message pattern without the game's

@@ -8,6 +8,7 @@ import ctypes
 import errno
 import signal
 import socket
+import subprocess
 import threading
 import time
 import urllib.request
@@ -77,6 +78,18 @@ def wait_for(ready: Callable[[], T], timeout_s: float, what: str, interval_s: fl
 
 def wait_port(port: int, timeout_s: float = 15.0) -> None:
     wait_for(lambda: listens(port), timeout_s, f"the router did not listen on 127.0.0.1:{port}")
+
+
+def stop_process(proc: subprocess.Popen, timeout: float = 5.0) -> None:
+    """End ``proc`` (a child started with Popen), by its pid: SIGTERM, then SIGKILL if it
+    is still running after ``timeout`` s; it is waited for either way."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGTERM)
+        try:
+            proc.wait(timeout)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait(timeout)
 
 
 def die_with_parent() -> None:

@@ -19,22 +19,12 @@ from pathlib import Path
 import psutil
 import pytest
 
-from swarm.host import free_port, wait_port  # noqa: F401 - shared with the tests
+from swarm.host import free_port, stop_process, wait_for, wait_port  # noqa: F401 - shared
 
 # Ctrl-C tests send SIGINT to the processes they start. A test run started in the
 # background by a shell without job control ignores SIGINT, and so would every process
 # it starts (an ignored signal stays ignored across exec): take Python's own handler back.
 signal.signal(signal.SIGINT, signal.default_int_handler)
-
-
-def stop_process(proc: subprocess.Popen, timeout: float = 5.0) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGTERM)
-        try:
-            proc.wait(timeout)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait(timeout)
 
 
 def exit_status_on(proc: subprocess.Popen, sig: int, timeout: float,
@@ -55,6 +45,13 @@ def exit_status_on(proc: subprocess.Popen, sig: int, timeout: float,
     raise AssertionError(f"{proc.args[:6]} still running {timeout} s after signal {sig}; "
                          "processes:\n  " + "\n  ".join(family) +
                          "\nits stderr since then (stacks on SIGUSR1):\n" + "\n".join(stacks))
+
+
+def wait_matched(publisher, timeout_s: float = 10.0) -> None:
+    """Until a subscriber matches ``publisher`` (a zenoh Publisher; its matching status):
+    the subscriber's declaration has reached the publisher's side, so a put now is heard."""
+    wait_for(lambda: publisher.matching_status.matching, timeout_s,
+             f"no subscriber matched {publisher.key_expr}")
 
 
 def clickswarm(*args: str, **kwargs) -> subprocess.Popen:
@@ -235,7 +232,7 @@ needs_chromium = pytest.mark.skipif(not os.path.exists(CHROMIUM),
 
 
 def launch_chromium(playwright, *extra_args: str):
-    """Debian's Chromium, headless, as DESIGN.md says (``playwright install`` not needed)."""
+    """Debian's Chromium, headless, as docs/index.md says (``playwright install`` not needed)."""
     return playwright.chromium.launch(executable_path=CHROMIUM, headless=True,
                                       args=[*CHROMIUM_ARGS, *extra_args])
 

@@ -3,23 +3,24 @@
 A realtime game of configuration A runs as separate processes (the world and
 one agent per robot, no policy, as ``clickswarm play --mode realtime`` starts
 them); the console joins it; the test watches the bus: the Commands the page
-sends and the RobotStates the agents answer with.
+sends and the RobotStates the agents answer with, and what the page draws.
+With CLICKSWARM_UPDATE_DOCS=1 it also takes the README's picture (docs/console.png),
+after letting the team spread out for it.
 """
 
 from __future__ import annotations
 
 import os
-import shutil
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
 import pytest
 from conftest import free_port, launch_chromium, needs_chromium, stop_process, wait_port
 
 from swarm import bus
+from swarm.host import wait_for
 from swarm.messages import Command, DropCounter, RobotState
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -59,14 +60,15 @@ class Observer:
                 self.commands.append((key, msg))
 
     def wait_for(self, what, timeout: float = 10.0):
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
+        """What ``what()`` gives (under the lock) once it is true; None after ``timeout``."""
+        def found():
             with self.lock:
-                found = what()
-            if found:
-                return found
-            time.sleep(0.05)
-        return None
+                return what()
+
+        try:
+            return wait_for(found, timeout, "", 0.05)
+        except TimeoutError:
+            return None
 
     def mode(self, robot: str) -> str:
         state = self.states.get(robot)
@@ -95,7 +97,7 @@ def test_console_in_chromium(router: str, tmp_path: Path) -> None:
                     page.goto(f"http://127.0.0.1:{port}/")
                     page.wait_for_function("window.clickswarm && window.clickswarm.ready()",
                                            timeout=10_000)
-                    _play(page, seen, tmp_path)
+                    _play(page, seen)
                 finally:
                     browser.close()
             for sub in seen.subs:
@@ -105,7 +107,7 @@ def test_console_in_chromium(router: str, tmp_path: Path) -> None:
             stop_process(proc)
 
 
-def _play(page, seen: Observer, tmp_path: Path) -> None:
+def _play(page, seen: Observer) -> None:
     xy = page.evaluate("clickswarm.robotClientXY('r2')")
     page.mouse.click(xy["x"], xy["y"])
     toggle = seen.wait_for(lambda: [c for k, c in seen.commands
@@ -142,16 +144,41 @@ def _play(page, seen: Observer, tmp_path: Path) -> None:
     assert resume, "space with every robot paused did not resume all"
     page.wait_for_function(
         "Object.values(clickswarm.game.states).every(s => s.mode === 'moving')", timeout=5000)
-    page.wait_for_timeout(4000)  # let the team spread out for the picture
+    picture = bool(os.environ.get("CLICKSWARM_UPDATE_DOCS"))
+    if picture:
+        page.wait_for_timeout(4000)  # let the team spread out for the README's picture
     page.mouse.click(*_at(page, "r2"))  # and pause r2 again
     page.wait_for_function("clickswarm.game.states.r2.mode === 'paused'", timeout=5000)
-    page.wait_for_timeout(300)
-    shot = tmp_path / "console.png"
-    page.screenshot(path=str(shot))
-    assert shot.stat().st_size > 10_000
-    if os.environ.get("CLICKSWARM_UPDATE_DOCS"):  # the README's picture
+    page.wait_for_function(DRAWN, arg=["r2", PALETTE[1]], timeout=5000)
+    page.wait_for_function(f"({PANEL})().r2 === 'paused'", timeout=5000)
+    assert sorted(page.evaluate(PANEL)) == list(ROBOTS), "a robot missing from the table"
+    if picture:
+        page.wait_for_timeout(300)  # the others a few frames on
         (ROOT / "docs").mkdir(exist_ok=True)
-        shutil.copyfile(shot, ROOT / "docs" / "console.png")
+        page.screenshot(path=str(ROOT / "docs" / "console.png"))
+
+
+# the canvas shows a robot (paused, so standing still) where the page has it: its colour
+# (the palette's, by its place in the team) inside its disc, half a radius behind its
+# heading line, and just outside the disc the orange ring of a paused robot
+DRAWN = """([robot, colour]) => {
+  const g = clickswarm.game, p = g.poses[robot], canvas = document.getElementById("arena");
+  if (!p || !g.states[robot] || g.states[robot].mode !== "paused") return false;
+  const box = canvas.getBoundingClientRect(), xy = clickswarm.robotClientXY(robot);
+  const px = (xy.x - box.left) * canvas.width / box.width;
+  const py = (xy.y - box.top) * canvas.height / box.height;
+  const scale = 1 / (clickswarm.toM(1, 0)[0] - clickswarm.toM(0, 0)[0]);  // pixels a metre
+  const r = Math.max(g.hello.robot_radius_m * scale, 6);
+  const at = (x, y) => "#" + Array.from(canvas.getContext("2d").getImageData(
+      Math.round(x), Math.round(y), 1, 1).data.slice(0, 3))
+      .map(v => v.toString(16).padStart(2, "0")).join("");
+  return at(px - Math.cos(p.yaw_rad) * r / 2, py + Math.sin(p.yaw_rad) * r / 2) === colour
+      && at(px + r + 5, py) === "#ff8c00";
+}"""
+PALETTE = ["#d62728", "#1f77b4", "#2ca02c"]  # console.js's COLOURS, r1 r2 r3 of config A
+# the robots table beside the arena: each robot's mode, as the page shows it
+PANEL = """() => Object.fromEntries(Array.from(document.querySelectorAll("#robots tbody tr"))
+  .map(tr => [tr.cells[0].textContent, tr.cells[1].textContent.split(" ")[0]]))"""
 
 
 def _at(page, robot: str) -> tuple[float, float]:

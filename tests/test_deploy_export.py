@@ -1,4 +1,5 @@
-"""Exported Python and C trees, and MinedTree.predict, decide exactly as the sklearn tree."""
+"""Exported Python and C trees, and MinedTree.predict, decide exactly as the sklearn tree;
+the generator's output for a small hand-written tree is golden text."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from conftest import check_golden
+from conftest import GOLDEN, check_golden
 
 from deploy.export import export, to_c, to_python
 from miner.game import game_from_messages
@@ -19,7 +20,9 @@ from miner.report import Source, policy_doc
 from miner.synth import game_stream
 from miner.train import fit
 from miner.vectors import training_set
-from swarm.tree import MinedTree, merge_uniform_subtrees
+from swarm.tree import LEAF, MinedTree, merge_uniform_subtrees
+
+SMALL_TREE = GOLDEN / "small_tree.json"  # hand-written: 11 nodes, a uniform subtree
 
 
 @pytest.fixture(scope="module", params=["paper", "relative"])
@@ -32,21 +35,24 @@ def mined(request):
     return ds, result, MinedTree.from_dict(doc, source="synth")
 
 
-def rows(ds, result, n=10_000, seed=0) -> np.ndarray:
-    """Training rows plus random rows, a third of their values at or next to thresholds."""
+@pytest.fixture(scope="module")
+def small() -> MinedTree:
+    return MinedTree.load(SMALL_TREE)
+
+
+def near_thresholds(features, thresholds, lo, hi, n: int, seed: int) -> np.ndarray:
+    """``n`` random rows within ``lo``..``hi``, a third of their values at or next to the
+    thresholds of the features tested (each threshold, its float32 value and the float32
+    values on either side)."""
     rng = np.random.default_rng(seed)
-    lo, hi = ds.X.min(axis=0) - 10, ds.X.max(axis=0) + 10
-    X = rng.uniform(lo, hi, (n, ds.X.shape[1]))
-    t = result.tree.tree_
-    internal = t.children_left != -1
-    feats, thrs = t.feature[internal], t.threshold[internal]
+    X = rng.uniform(lo, hi, (n, len(lo)))
     at = []
-    for thr in thrs:
+    for thr in thresholds:
         f32 = np.float32(thr)
         at += [thr, float(f32), float(np.nextafter(f32, np.float32(np.inf))),
                float(np.nextafter(f32, np.float32(-np.inf)))]
     at = np.array(at)
-    fi = np.repeat(feats, 4)
+    fi = np.repeat(features, 4)
     mask = rng.random(X.shape) < 0.33
     pick = rng.integers(0, len(at), X.shape)
     for j in range(X.shape[1]):
@@ -54,7 +60,25 @@ def rows(ds, result, n=10_000, seed=0) -> np.ndarray:
         if len(usable):
             sel = mask[:, j]
             X[sel, j] = at[usable[pick[sel, j] % len(usable)]]
-    return np.vstack([ds.X, X])
+    return X
+
+
+def rows(ds, result, n=10_000, seed=0) -> np.ndarray:
+    """Training rows plus random rows, a third of their values at or next to thresholds."""
+    t = result.tree.tree_
+    internal = t.children_left != -1
+    return np.vstack([ds.X, near_thresholds(t.feature[internal], t.threshold[internal],
+                                            ds.X.min(axis=0) - 10, ds.X.max(axis=0) + 10,
+                                            n, seed)])
+
+
+def small_rows(tree: MinedTree, n=5000, seed=3) -> np.ndarray:
+    """Rows around the small tree's thresholds (-50..60 in every feature)."""
+    tests = [i for i, c in enumerate(tree.children_left) if c != LEAF]
+    width = len(tree.features)
+    return near_thresholds(np.array([tree.feature[i] for i in tests]),
+                           [tree.threshold[i] for i in tests], np.full(width, -50.0),
+                           np.full(width, 60.0), n, seed)
 
 
 def test_mined_tree_predict_matches_sklearn(mined):
@@ -122,12 +146,23 @@ def test_footprint_counts_the_merged_tree(mined):
     MinedTree.from_dict(json.loads(export(tree, "json").code))
 
 
-def test_exported_code_golden(mined):
-    if mined[0].feature_set != "paper":
-        pytest.skip("the golden files are of the paper's feature set")
-    _, _, tree = mined
-    check_golden("policy_ranger.py", to_python(tree, origin="synth-ranger.json"))
-    check_golden("policy_ranger.c", to_c(tree, origin="synth-ranger.json"))
+def test_exported_code_of_a_small_tree_golden(small):
+    assert merge_uniform_subtrees(small).node_count == small.node_count - 2  # nodes 4-6: one
+    check_golden("export_small_tree.py", to_python(small, origin=SMALL_TREE.name))
+    check_golden("export_small_tree.c", to_c(small, origin=SMALL_TREE.name))
+
+
+def test_exported_python_and_c_of_a_small_tree_decide_as_it_does(small, tmp_path):
+    X = small_rows(small)
+    want = np.array([small.predict(row) for row in X.tolist()])
+    assert 0 < want.sum() < len(want)  # both decisions, many times each
+    namespace: dict = {}
+    exec(compile(to_python(small), "policy.py", "exec"), namespace)
+    assert (np.array([namespace["predict"](row) for row in X.tolist()]) == want).all()
+    exe = compile_c(tmp_path, to_c(small), HARNESS)
+    out = subprocess.run([str(exe)], input=np.ascontiguousarray(X, "<f8").tobytes(),
+                         capture_output=True, check=True).stdout
+    assert (np.frombuffer(out, dtype=np.uint8) == ord("1")).tolist() == want.tolist()
 
 
 def test_deploy_cli_writes_code_and_footprint(mined, tmp_path):

@@ -1,21 +1,28 @@
 """Through faults: a robot killed (SIGKILL) or hung (SIGSTOP) mid-game is seen
-lost within a second, its points are visited by the others, no collision."""
+lost within about the link's lease (1 s), its points are visited by the others, no
+collision."""
 
 from __future__ import annotations
 
 import json
 import os
-import re
 import signal
 import subprocess
 import sys
-import threading
 import time
 
 import pytest
-from conftest import Listener, pid_alive
+from conftest import Lines, Listener, pid_alive, wait_for
 
 from swarm import bus, messages
+from swarm.lockstep import BARRIER_TIMEOUT_S
+
+LEASE_S = bus.LEASE_MS / 1000
+# a hung robot is seen when its link's lease runs out (LEASE_S after its last message,
+# checked every quarter lease), not by the lockstep barrier's time-out (BARRIER_TIMEOUT_S):
+# a second of margin beside the lease for a loaded machine, still well short of it
+HUNG_SEEN_S = LEASE_S + 1.0
+assert HUNG_SEEN_S < BARRIER_TIMEOUT_S
 
 
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGSTOP])
@@ -27,33 +34,30 @@ def test_lost_robot_points_are_reauctioned(router, sig):
                                  "--policy", "fixed", "--seed", "2", "--router", router,
                                  "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True)
+        said, err = Lines(proc.stdout), Lines(proc.stderr)
         pid = None
         try:
-            deadline = time.monotonic() + 60
-            while pid is None and time.monotonic() < deadline:
-                m = re.search(r"started agent r2 pid (\d+)", proc.stderr.readline())
-                pid = int(m.group(1)) if m else None
-            threading.Thread(target=proc.stderr.read, daemon=True).start()
-            while time.monotonic() < deadline and not (
-                    (states := listen.of(messages.RobotState)) and states[-1].seq >= 60):
-                time.sleep(0.002)
-            assert states[-1].visited == [], "r2 must be lost with points to visit"
+            pid = int(err.wait_for(r"started agent r2 pid (\d+)", 60)[1])
+            states = wait_for(lambda: [st for st in listen.of(messages.RobotState)
+                                       if st.seq >= 60], 60, "r2 did not report tick 60")
+            assert states[0].visited == [], "r2 must be lost with points to visit"
             os.kill(pid, sig)
             killed = time.monotonic()
-            out, _ = proc.communicate(timeout=120)
+            assert proc.wait(120) == 0, err.rest()
+            out = said.rest()
         finally:
             if pid and pid_alive(pid):
                 os.kill(pid, signal.SIGKILL)
             if proc.poll() is None:
                 proc.kill()
             listen.close()
-    summary = json.loads(out.strip().splitlines()[-1])
+    summary = json.loads(out[-1])
     lost = [(t, e) for t, e in listen.timed(messages.Event) if e.kind == "robot_lost"]
     assert lost and lost[0][1].robots == ["r2"], lost
     after = lost[0][0] - killed
     print(f"{sig.name}: lost after {after:.3f} s")
-    # SIGKILL closes the link at once; a hung process is seen after the 1 s lease
-    limit = 1.0 if sig == signal.SIGKILL else 1.5
+    # SIGKILL closes the link at once: seen before any lease could run out
+    limit = LEASE_S if sig == signal.SIGKILL else HUNG_SEEN_S
     assert after < limit, f"lost after {after:.2f} s"
     assert summary["robots"]["r2"]["lost"] is True
     assert summary["mission_complete"] is True

@@ -11,21 +11,23 @@ import sys
 import threading
 import time
 
+import psutil
 import pytest
-from conftest import game, pid_alive
+from conftest import Lines, game, pid_alive, running
 
 from swarm import bus, messages
 from swarm.launch import comparable
 
 
-def test_config_a_visits_all_points_fast_one_process_per_robot():
+def test_config_a_visits_all_points_one_process_per_robot():
+    # how fast (sim s per wall s, >= 20 on an idle machine) is bench/sim_speed.py's
+    # "game xRT" of this very game (A, none, seed 1, 3 robots), beside its baselines
     s = game(config="A", policy="none", seed=1)
     assert s["mission_complete"] is True
     visited = [p for r in s["robots"].values() for p in r["visited"]]
     assert sorted(visited) == [f"p{i}" for i in range(1, 9)]
     pids = [r["pid"] for r in s["robots"].values()]
     assert len(set(pids)) == 3
-    assert s["sim_time_s"] / s["wall_time_s"] >= 20, s
     assert not any(pid_alive(p) for p in pids), "play left an agent running"
 
 
@@ -126,28 +128,36 @@ def _same_but_drops(dirty, clean):
     return a == b
 
 
+STARTED = r"clickswarm: started (\w+) (\S+) pid (\d+)"
+
+
 def _realtime_play(act) -> tuple[subprocess.Popen, dict[str, int], str]:
-    """Start a realtime ``clickswarm play``, read up to its four 'started' lines (the world,
-    which is the game's router, and three agents), let it run a second, then
-    ``act(proc, pids)``; returns the process, the pids and its stderr."""
+    """Start a realtime ``clickswarm play``, read its four 'started' lines (the world, which
+    is the game's router, and three agents) and its bus line, wait for the game's first
+    tick on that bus (every agent has joined), then ``act(proc, pids)``; returns the
+    process, the pids (once every one of them has exited, or 10 s) and its stderr."""
     proc = subprocess.Popen([sys.executable, "-m", "swarm.cli", "play", "--config", "A",
                              "--mode", "realtime", "--max-sim-time", "60"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    lines: list[str] = []
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    err = Lines(proc.stderr)
     try:
-        deadline = time.monotonic() + 30
-        while time.monotonic() < deadline and sum("started" in ln for ln in lines) < 4:
-            lines.append(proc.stderr.readline())
+        endpoint = err.wait_for(r"^clickswarm: bus (\S+) session default ", 60)[1]
+        with bus.open_session(bus.BusOptions(connect=(endpoint,))) as session:
+            clock = bus.Inbox(session)
+            clock.subscribe(bus.Keys().clock)
+            for _ in range(3):
+                err.wait_for(r"clickswarm: started agent ", 30)
+            assert clock.get(timeout=60) is not None, "the game did not start"
+            clock.close()
         pids = {f"{m[1]} {m[2]}": int(m[3]) for m in
-                re.finditer(r"clickswarm: started (\w+) (\S+) pid (\d+)", "".join(lines))}
-        time.sleep(1.0)
+                (re.search(STARTED, line) for line in err.seen) if m}
         act(proc, pids)
-        _, err = proc.communicate(timeout=20)
+        proc.wait(20)
     finally:
         if proc.poll() is None:
             proc.kill()
-    time.sleep(0.5)
-    return proc, pids, err
+    psutil.wait_procs(running(pids.values()), timeout=10)  # those still exiting
+    return proc, pids, "\n".join([*err.seen, *err.rest()])
 
 
 def test_ctrl_c_leaves_no_process():

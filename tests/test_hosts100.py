@@ -17,7 +17,8 @@ from pathlib import Path
 
 import pytest
 from conftest import Lines, stop_process
-from netns import netns_available
+
+from swarm.netns import netns_available
 
 BENCH = Path(__file__).resolve().parents[1] / "bench" / "hosts100.py"
 

@@ -10,7 +10,6 @@ import signal
 import socket
 import subprocess
 import sys
-import threading
 import time
 import urllib.request
 from collections.abc import Iterator
@@ -160,16 +159,18 @@ def test_a_port_below_1024_says_it_needs_root():
 
 
 def test_a_stopped_tracker_says_what_happened_not_a_time_out():
+    from swarm.world import STARTUP_TIMEOUT_S
+
     start = time.monotonic()
     done = subprocess.run([*CLI, "play", "--config", "intersect", "--tracker", "device:99"],
-                          capture_output=True, text=True, timeout=60)
+                          capture_output=True, text=True, timeout=STARTUP_TIMEOUT_S + 30)
     took = time.monotonic() - start
     assert done.returncode == 1
     assert done.stderr.strip().splitlines()[-1] == (
         "clickswarm play: error: tracker exited with status 2: --source device:99: 1 devices "
         "for 6 cameras in the grid; every process stopped")
     assert "waited" not in done.stderr and "Traceback" not in done.stderr
-    assert took < 45  # the world's start-up time-out is 60 s
+    assert took < STARTUP_TIMEOUT_S  # it did not wait for the world to give up on it
 
 
 def test_a_world_stopped_while_waiting_reports_no_time_out(caplog):
@@ -178,15 +179,21 @@ def test_a_world_stopped_while_waiting_reports_no_time_out(caplog):
     from swarm.world import World, WorldOptions
 
     class Quiet:
+        """An inbox where nothing comes; SIGTERM (from the launcher) comes while the world
+        waits in it for the first time."""
+
+        def __init__(self) -> None:
+            self.gets = 0
+
         def get(self, timeout):
-            time.sleep(min(timeout or 0.0, 0.01))
+            self.gets += 1
+            world.stop.set()
 
     options = WorldOptions(config="intersect", wait_for=("tracker",))
-    world = World(options, load_game("intersect"), bus.Keys(), lambda k, m: None, Quiet())
-    threading.Timer(0.3, world.stop.set).start()  # as SIGTERM from the launcher does
-    start = time.monotonic()
+    quiet = Quiet()
+    world = World(options, load_game("intersect"), bus.Keys(), lambda k, m: None, quiet)
     assert world.run() is None
-    assert time.monotonic() - start < 5
+    assert quiet.gets == 1  # it stopped at once, not at the end of its start-up time-out
     assert "waited" not in caplog.text
 
 

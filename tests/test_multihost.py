@@ -1,5 +1,5 @@
 """Across hosts: router and world on one host, agents on two others, built from
-network namespaces joined by veth pairs (tests/netns.py), with a router on every
+network namespaces joined by veth pairs (swarm/netns.py), with a router on every
 host as the README recommends. Cutting one host's link freezes its robots at once
 (no tick reaches them); the world sees them lost within 1.5 s while the rest of
 the team goes on; restoring the link lets them rejoin and the game finish with no
@@ -17,10 +17,12 @@ import subprocess
 import time
 
 import pytest
-from conftest import Listener
-from netns import PORT, Hosts, netns_available
+from conftest import Listener, wait_for
 
 from swarm import bus, messages
+from swarm.netns import PORT, Hosts, netns_available
+
+AFTER_LOSS_TICKS = 40  # the clock goes on this long (1 s at --speed 4) before the link returns
 
 
 @pytest.fixture
@@ -38,8 +40,7 @@ def hosts():
 
 def test_game_across_hosts_survives_a_cut_link(hosts, tmp_path):
     summary_file = tmp_path / "summary.json"
-    hosts.start_routers(tmp_path)
-    time.sleep(1.5)
+    hosts.start_routers(tmp_path)  # once each router says it listens
     world = hosts.run("r", "world", "--config", "A", "--mode", "realtime", "--speed", "4",
                       "--summary", str(summary_file), "--connect", hosts.endpoint("r"),
                       log=tmp_path / "world.log")
@@ -51,14 +52,21 @@ def test_game_across_hosts_survives_a_cut_link(hosts, tmp_path):
     with bus.open_session(bus.BusOptions(
             connect=(f"tcp/{hosts.addr('t', 1)}:{PORT}",))) as session:
         listen = Listener(session, keys, ["event", "robot/*/truth", "clock"])
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and not (
-                (ticks := listen.of(messages.Tick)) and ticks[-1].seq >= 60):
-            time.sleep(0.02)
-        assert ticks and ticks[-1].seq >= 60, "the game across hosts did not start"
+
+        def ticks_from(seq: int) -> bool:
+            return any(t.seq >= seq for t in listen.of(messages.Tick))
+
+        def seen_lost(robots: set[str]) -> bool:
+            return robots <= {e.robots[0] for e in listen.of(messages.Event)
+                              if e.kind == "robot_lost"}
+
+        wait_for(lambda: ticks_from(60), 60, "the game across hosts did not reach tick 60")
         hosts.set_link("b", up=False)
         cut = time.monotonic()
-        time.sleep(3.0)
+        wait_for(lambda: seen_lost({"r2", "r3"}), 10, "the world did not see r2 and r3 lost")
+        last = max(t.seq for t in listen.of(messages.Tick))
+        wait_for(lambda: ticks_from(last + AFTER_LOSS_TICKS), 10,
+                 f"the clock stopped after the loss (last tick {last})")
         hosts.set_link("b", up=True)
         restored = time.monotonic()
         try:
@@ -67,7 +75,8 @@ def test_game_across_hosts_survives_a_cut_link(hosts, tmp_path):
             logs = {p.name: p.read_text()[-600:] for p in tmp_path.glob("*.log")}
             pytest.fail(f"the game did not end; events {listen.of(messages.Event)[-6:]}, "
                         f"logs {logs}")
-        time.sleep(0.5)
+        wait_for(lambda: any(e.kind == "game_end" for e in listen.of(messages.Event)), 10,
+                 "the world's game_end did not reach the test")  # its last message
         listen.close()
     hosts.stop()
     events = listen.timed(messages.Event)

@@ -25,7 +25,7 @@ import numpy as np
 import pytest
 import xxhash
 import zenoh
-from conftest import Lines, clickswarm, game, pid_alive, stop_process
+from conftest import Lines, clickswarm, game, pid_alive, stop_process, wait_matched
 from rosbags.typesys import Stores, get_typestore
 
 from swarm import bus, ros2
@@ -38,6 +38,7 @@ STAMPED = "geometry_msgs/msg/TwistStamped"
 DDC = ["--cmd-topic", "diff_drive_controller/cmd_vel",  # a ros2_control base's topics
        "--odom-topic", "diff_drive_controller/odom"]
 TS: Any = get_typestore(Stores.ROS2_JAZZY)  # its messages are typed as object
+STILL_SAMPLES = 15  # odometry at rest after a stop that show the robot stays there (0.5 s)
 
 
 def session_on(endpoint: str) -> zenoh.Session:
@@ -223,7 +224,6 @@ def test_agent_on_the_rmw_zenoh_wire_read_by_independent_clients(router: str, sd
             clickswarm("agent", "--id", "r2", "--config", "intersect", "--connect", router),
         ]
         try:
-            time.sleep(0.5)
             tokens: list[str] = []
 
             def agent_tokens() -> bool:
@@ -337,7 +337,15 @@ def test_killed_agent_leaves_its_robot_stopped_and_sigterm_sends_zero(router: st
             agents[1].send_signal(signal.SIGTERM)
             assert agents[1].wait(5) == 0
             t_term_exit = time.monotonic()
-            time.sleep(1.5)
+
+            def still(r: str, samples: int) -> bool:
+                """``samples`` odometry messages of ``r`` at rest since the kill."""
+                return sum(_odometry_speed(p)[:2] == (0.0, 0.0)
+                           for t, _, p, _ in odom[r].snapshot() if t > t_kill) >= samples
+
+            # both stopped, r1 long enough to show it stays where it stopped (30 Hz odometry)
+            assert wait_until(lambda: still("r1", STILL_SAMPLES) and still("r2", 1), 10.0), \
+                "a robot did not stop"
             r1 = [(t, *_odometry_speed(p)) for t, _, p, _ in odom["r1"].snapshot()
                   if t > t_kill]
             r2 = [(t, *_odometry_speed(p)) for t, _, p, _ in odom["r2"].snapshot()
@@ -381,7 +389,7 @@ def test_malformed_odometry_is_dropped_and_counted(router: str) -> None:
     with session_on(router) as s:
         drive, node, _ = ros2.connect_base(s, wire, "t", OdomFrame(0.0, 0.0, 0.0))
         pub = s.declare_publisher(key)
-        time.sleep(0.3)
+        wait_matched(pub)  # the drive's odometry subscriber
         good = ros2.encode(ros2.odometry(0, 0.5, 0.25, 0.0, 0.0, 0.0), ODOM)
         nan = ros2.encode(ros2.odometry(0, math.nan, 0.0, 0.0, 0.0, 0.0), ODOM)
         for payload in (b"", b"\x00\x01\x00\x00", good[:40], b"\xff" * 700, nan):

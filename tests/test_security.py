@@ -14,12 +14,11 @@ import shutil
 import subprocess
 import sys
 import threading
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 
 import pytest
-from conftest import Lines, clickswarm, free_port, stop_process, wait_port
+from conftest import Lines, clickswarm, free_port, stop_process, wait_for, wait_matched, wait_port
 
 from swarm import bus, messages, rrd
 
@@ -41,17 +40,19 @@ def test_session_without_credentials_cannot_command_a_robot(tmp_path):
     router = clickswarm("router", "--listen", endpoint, "--zenoh-config", router_conf)
     keys = bus.Keys()
     got: list[bytes] = []
+    team = bus.BusOptions(connect=(endpoint,), zenoh_config=team_conf)
     try:
         wait_port(port)
-        with bus.open_session(bus.BusOptions(connect=(endpoint,), zenoh_config=team_conf)) as s:
+        with bus.open_session(team) as robot, bus.open_session(team) as operator:
             lock = threading.Lock()
 
             def on_cmd(sample) -> None:
                 with lock:
                     got.append(sample.payload.to_bytes())
 
-            sub = s.declare_subscriber(keys.robot("r1", "cmd"), on_cmd)
-            time.sleep(0.3)
+            sub = robot.declare_subscriber(keys.robot("r1", "cmd"), on_cmd)
+            pub = operator.declare_publisher(keys.robot("r1", "cmd"))
+            wait_matched(pub)  # the router routes the robot's commands: an intruder's would go
             intruder = messages.encode(messages.Command(op="pause", issued_by="mallory",
                                                         t_s=0.0, robot="r1"))
             for conf in (None, wrong_conf):
@@ -61,10 +62,8 @@ def test_session_without_credentials_cannot_command_a_robot(tmp_path):
                         m.put(keys.robot("r1", "cmd"), intruder)
             legit = messages.encode(messages.Command(op="pause", issued_by="operator:web",
                                                      t_s=0.0, robot="r1"))
-            s.put(keys.robot("r1", "cmd"), legit)
-            deadline = time.monotonic() + 5
-            while time.monotonic() < deadline and not got:
-                time.sleep(0.05)
+            pub.put(legit)
+            wait_for(lambda: got, 5, "the authenticated session's command did not arrive")
             del sub
     finally:
         stop_process(router)
@@ -92,23 +91,29 @@ def test_host_router_joins_the_main_one_only_with_the_team_credentials(tmp_path)
                                     f"tcp/127.0.0.1:{main}", "--zenoh-config", conf))
             wait_port(port)
         far = bus.BusOptions(connect=(f"tcp/127.0.0.1:{main}",), zenoh_config=team_conf)
-        with bus.open_session(far) as s:
+        local = {port: bus.BusOptions(connect=(f"tcp/127.0.0.1:{port}",),
+                                      zenoh_config=team_conf) for port in (good, bad)}
+        with bus.open_session(far) as s, bus.open_session(local[good]) as near, \
+                bus.open_session(local[bad]) as stray:
             sub = s.declare_subscriber("clickswarm/**",
                                        lambda sample: got.append(str(sample.key_expr)))
-            time.sleep(1.0)
-            for port in (good, bad):
-                with bus.open_session(bus.BusOptions(connect=(f"tcp/127.0.0.1:{port}",),
-                                                     zenoh_config=team_conf)) as local:
-                    time.sleep(0.5)
-                    for _ in range(5):
-                        local.put(f"clickswarm/default/from/{port}", b"{}")
-                        time.sleep(0.05)
-            time.sleep(0.5)
+            pubs = {good: near.declare_publisher(f"clickswarm/default/from/{good}"),
+                    bad: stray.declare_publisher(f"clickswarm/default/from/{bad}")}
+            # the far subscriber's declaration crossed the good host router's link: one
+            # that had joined the main router with the wrong password would have it too
+            wait_matched(pubs[good])
+            wait_for(lambda: bus.alive_ids(stray, bus.Keys(), "router", 0.5), 10,
+                     "the bad host router's token did not reach its client")  # it is up
+            assert not pubs[bad].matching_status.matching, "the bad host router joined"
+            for port in (bad, good):  # the bad one's first: the good one's come after them
+                for _ in range(5):
+                    pubs[port].put(b"{}")
+            wait_for(lambda: len(got) >= 5, 5, "the good host router's messages did not come")
             del sub
     finally:
         for proc in reversed(procs):
             stop_process(proc)
-    assert set(got) == {f"clickswarm/default/from/{good}"}, got
+    assert got == [f"clickswarm/default/from/{good}"] * 5, got
 
 
 def _openssl(*args: str, cwd) -> None:
@@ -155,9 +160,10 @@ def test_tls_bus_carries_the_game_and_refuses_a_client_without_the_ca(tmp_path):
         with bus.open_session(team) as a, bus.open_session(team) as b:
             inbox = bus.Inbox(a)
             inbox.subscribe(keys.robot("*", "pose"))
-            time.sleep(0.3)
-            bus.Publishers(b, [keys.robot("r1", "pose")]).put(keys.robot("r1", "pose"),
-                                                               messages.encode(pose))
+            pubs = bus.Publishers(b, [keys.robot("r1", "pose")])
+            wait_for(lambda: pubs.matching(keys.robot("r1", "pose")), 10,
+                     "the inbox's subscription did not reach the publisher across TLS")
+            pubs.put(keys.robot("r1", "pose"), messages.encode(pose))
             got = inbox.get(timeout=5.0)
             inbox.close()
             for conf in (None, str(stranger_conf)):  # Mozilla's roots, or another CA

@@ -294,6 +294,13 @@ class Publishers:
         pub = self._pubs.get(key) or self._declare(key)
         pub.put(payload)
 
+    def matching(self, key: str) -> bool:
+        """A subscriber of another session matches ``key`` now (zenoh's matching status):
+        what a test or a bench waits for before a put that must be heard."""
+        pub = self._pubs.get(key) or self._declare(key)
+        status: Any = pub.matching_status  # a MatchingStatus (zenoh's stub says bool)
+        return bool(status.matching)
+
 
 def alive_ids(session: zenoh.Session, keys: Keys, role: str, timeout: float = 1.0) -> list[str]:
     """Ids of the processes of ``role`` whose liveliness tokens are up now."""

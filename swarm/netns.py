@@ -1,4 +1,20 @@
-"""Hosts made of network namespaces, for the multi-host test and benches.
+"""A team on several hosts on one machine: hosts made of Linux network namespaces.
+
+A tool for trying what a team spread over a lab's machines does (a router per
+host, a cut cable, a hundred robots) on one machine; the multi-host tests and the
+benches (``bench/partition.py``, ``bench/hosts100.py``) use it, and so can a
+script of one's own::
+
+    hosts = Hosts(("a", "b"), per_host=True)
+    try:
+        hosts.build()
+        hosts.start_routers(Path("logs"))
+        hosts.run("r", "world", "--connect", hosts.endpoint("r"), log=Path("logs/world.log"))
+        hosts.run("a", "agent", "--id", "r1", "--connect", hosts.endpoint("a"),
+                  log=Path("logs/r1.log"))
+        hosts.set_link("a", up=False)  # cut host a's cable
+    finally:
+        hosts.destroy()
 
 Namespace ``r`` holds the team's main router (and the world); every other host
 (``a``, ``b``, ...) is its own namespace joined to ``r`` by a veth pair, and the
@@ -29,10 +45,11 @@ from pathlib import Path
 
 # imported here, not at clean-up: an import that failed then (a broken tree) left every
 # namespace and process of a failed bench behind
-from conftest import stop_process
+from swarm.host import stop_process, wait_for
 
-REPO = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[1]  # where ``python -m swarm.cli`` finds this package
 PORT = 17447
+ROUTER_UP_S = 15.0  # a router's "listening on" line, at most this long after its start
 
 
 def ip(*args: str) -> None:
@@ -54,15 +71,10 @@ def netns_available() -> str | None:
     return None
 
 
-def bench_ready(name: str) -> bool:
-    """For a bench's main: False (saying why) when namespaces cannot be made here; else
-    SIGTERM exits as Ctrl-C does, through the cleanup of every namespace and process."""
-    why = netns_available()
-    if why:
-        print(f"{name} bench skipped: {why}")
-        return False
+def exit_on_sigterm() -> None:
+    """For a script's main thread: SIGTERM exits as Ctrl-C does, through the clean-up
+    (``Hosts.destroy`` in a ``finally``) of every namespace and process."""
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
-    return True
 
 
 class Hosts:
@@ -116,19 +128,36 @@ class Hosts:
         ``ip netns exec`` execs the command, so the pid is the clickswarm process's."""
         with open(log, "w") as err:
             proc = subprocess.Popen(["ip", "netns", "exec", self.ns[host], sys.executable,
-                                     "-m", "swarm.cli", "-v", *argv], cwd=REPO,
+                                     "-m", "swarm.cli", "-v", *argv], cwd=ROOT,
                                     stdout=subprocess.DEVNULL, stderr=err, text=True)
         self.procs.append(proc)
         return proc
 
     def start_routers(self, logs: Path) -> None:
         """The main router on ``r`` (listening on every link), and with ``per_host`` one
-        router on each far host, on its loopback, connected to the main one."""
-        self.run("r", "router", "--listen", f"tcp/0.0.0.0:{PORT}", log=logs / "router.log")
-        if self.per_host:
-            for h in self.far:
-                self.run(h, "router", "--listen", f"tcp/127.0.0.1:{PORT}", "--connect",
-                         f"tcp/{self.addr(h, 1)}:{PORT}", log=logs / f"router-{h}.log")
+        router on each far host, on its loopback, connected to the main one; returns once
+        each says it listens."""
+        started = [(self.run("r", "router", "--listen", f"tcp/0.0.0.0:{PORT}",
+                             log=logs / "router.log"), logs / "router.log")]
+        for h in self.far if self.per_host else ():
+            log = logs / f"router-{h}.log"
+            started.append((self.run(h, "router", "--listen", f"tcp/127.0.0.1:{PORT}",
+                                     "--connect", f"tcp/{self.addr(h, 1)}:{PORT}", log=log),
+                            log))
+        for proc, log in started:
+            self._wait_listening(proc, log)
+
+    @staticmethod
+    def _wait_listening(proc: subprocess.Popen, log: Path) -> None:
+        """Until the router ``proc`` logs that it listens (``clickswarm router``'s line);
+        RuntimeError, with its log, if it exits first."""
+        def alive() -> None:
+            if proc.poll() is not None:
+                raise RuntimeError(f"router exited with status {proc.returncode}: "
+                                   f"{log.read_text()[-600:]}")
+
+        wait_for(lambda: " listening on " in log.read_text(), ROUTER_UP_S,
+                 f"the router logging to {log} did not listen", 0.05, alive)
 
     def stop(self) -> None:
         """Stop every process started here, each by its pid: all are told (SIGTERM) at
