@@ -1,12 +1,12 @@
-# The README's quick start: `make demo` and `make test`. Both first make (or reuse)
-# the project's own virtual environment, .venv, and install the package and what the
+# The README's quick start: `make demo`, `make test` and `make docs`. Each first makes (or reuses)
+# the project's own virtual environment, .venv, and installs the package and what the
 # tests need into it from PyPI; the system interpreter is never touched (PEP 668).
 PYTHON ?= python3
 VENV := .venv
 VPY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test install system-deps lint bench
+.PHONY: demo test install system-deps lint bench docs
 
 $(VPY):
 	@$(PYTHON) -m venv $(VENV) || { rm -rf $(VENV); \
@@ -30,6 +30,10 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(VPY) -m pytest -q
+
+# the guide (mkdocs.yml, docs/): a broken link, a missing page or an unknown anchor fails
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(VPY) -m mkdocs build --strict -d site
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

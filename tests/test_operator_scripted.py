@@ -8,9 +8,9 @@ import queue
 import subprocess
 import sys
 import threading
-import time
 from pathlib import Path
 
+import zenoh
 from conftest import drive_straight
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "operator"))
@@ -111,11 +111,16 @@ def test_scripted_operator_follows_the_lockstep_contract(router: str) -> None:
 
 
 def _wait_alive(session, keys: bus.Keys, ident: str) -> bool:
-    for _ in range(50):
-        if ident in bus.alive_ids(session, keys, "operator", timeout=0.2):
-            return True
-        time.sleep(0.1)
-    return False
+    """Whether the operator's liveliness token comes up within 10 s (a subscriber with
+    history: the token if it is up already, or the moment it comes)."""
+    up = threading.Event()
+    key = keys.alive("operator", ident)
+    sub = session.liveliness().declare_subscriber(
+        key, lambda s: up.set() if s.kind == zenoh.SampleKind.PUT else None, history=True)
+    try:
+        return up.wait(10.0)
+    finally:
+        sub.undeclare()
 
 
 def test_operator_help_lists_the_personas() -> None:

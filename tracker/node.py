@@ -1,6 +1,6 @@
 """``clickswarm tracker``: the camera-grid tracker process, and ``tracker calibrate``.
 
-Bus contract (DESIGN.md "Tracker", "Time"): the tracker follows the sim agents'
+Bus contract (docs/tracker.md; docs/design.md "Time"): the tracker follows the sim agents'
 truth poses (the pose each ``robot/<id>/state`` carries, seq = tick k) and the
 liveliness of ``alive/agent/*``. When it holds truth for tick k from every live
 agent, it takes one synchronised frame set (rendered from the truth, or grabbed
@@ -91,7 +91,7 @@ class TrackerNode:
         elif key == self.keys.event:
             event = self.drops.decode(Event, key, payload)
             if event is not None and event.kind == "game_end":
-                log.info("game_end at t=%.2f s: stopping", event.t_s)
+                log.debug("game_end at t=%.2f s: stopping", event.t_s)
                 self.done = True
         else:
             state = self.drops.decode(RobotState, key, payload)

@@ -3,7 +3,7 @@
 One :class:`Pipeline` holds the grid, one ArUco detector and the per-robot
 filters; :meth:`Pipeline.process` takes one frame per camera (a synchronised
 set) and returns the tracked pose of every robot seen in that set. Robots not
-seen get nothing: their poses go stale at the consumer (DESIGN.md "Tracker").
+seen get nothing: their poses go stale at the consumer (docs/tracker.md).
 Stages: :mod:`tracker.detect`, :mod:`tracker.fuse`, :mod:`tracker.filter`.
 """
 

@@ -29,10 +29,11 @@ import re
 import signal
 import sys
 import threading
-import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
+
+from swarm.host import wait_for
 
 if TYPE_CHECKING:
     from swarm.bus import BusOptions
@@ -188,12 +189,7 @@ class _Console:
 
     def open(self, timeout_s: float = 30.0) -> str:
         self.thread.start()
-        deadline = time.monotonic() + timeout_s
-        while not self.url:
-            self._check()
-            if time.monotonic() > deadline:
-                raise TimeoutError(f"the console did not listen within {timeout_s:g} s")
-            time.sleep(0.05)
+        wait_for(lambda: self.url, timeout_s, "the console did not listen", 0.05, self._check)
         return self.url
 
     def _check(self) -> None:
@@ -217,8 +213,13 @@ class _Console:
         self.console.post(lambda: self.console.show_study(status))
         return result
 
-    def close(self) -> None:
-        time.sleep(0.5)  # the page gets the last status
+    def close(self, timeout_s: float = 2.0) -> None:
+        """Stop the console once the pages have the last status: the server runs what is
+        posted at the start of a round, before that round's broadcasts, so an action
+        posted from a posted action runs once the round that sent the status is over."""
+        sent = threading.Event()
+        self.console.post(lambda: self.console.post(sent.set))
+        sent.wait(timeout_s)
         self.stop.set()
         self.thread.join(5.0)
 

@@ -2,7 +2,7 @@
 from them, the warning for a router anyone may use, and opening a session (with an
 error of one line that says why it could not be opened).
 
-Topology (DESIGN.md "The bus"): one ``clickswarm router`` listens, every other
+Topology (docs/design.md "The bus"): one ``clickswarm router`` listens, every other
 process opens a ``client`` session connected to it. Multicast scouting is
 always off (it sends to 224.0.0.224), endpoints are explicit, and the link lease
 is short (1 s) so a hung process is seen lost quickly.
