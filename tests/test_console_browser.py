@@ -4,7 +4,7 @@ A realtime game of configuration A runs as separate processes (the world and
 one agent per robot, no policy, as ``clickswarm play --mode realtime`` starts
 them); the console joins it; the test watches the bus: the Commands the page
 sends and the RobotStates the agents answer with, and what the page draws.
-With CLICKSWARM_UPDATE_DOCS=1 it also takes the README's picture (docs/console.png),
+With CLICKSWARM_UPDATE_DOCS=1 it also takes the guide's picture (docs/console.png),
 after letting the team spread out for it.
 """
 
@@ -146,7 +146,7 @@ def _play(page, seen: Observer) -> None:
         "Object.values(clickswarm.game.states).every(s => s.mode === 'moving')", timeout=5000)
     picture = bool(os.environ.get("CLICKSWARM_UPDATE_DOCS"))
     if picture:
-        page.wait_for_timeout(4000)  # let the team spread out for the README's picture
+        page.wait_for_timeout(4000)  # let the team spread out for the guide's picture
     page.mouse.click(*_at(page, "r2"))  # and pause r2 again
     page.wait_for_function("clickswarm.game.states.r2.mode === 'paused'", timeout=5000)
     page.wait_for_function(DRAWN, arg=["r2", PALETTE[1]], timeout=5000)

@@ -193,7 +193,7 @@ def test_bad_arguments_one_line_exit_2(argv, message):
 
 
 def test_agents_started_by_hand_join_a_world(router, tmp_path):
-    """The README's by-hand recipe: a world and agents in their own processes."""
+    """The guide's by-hand recipe (docs/hosts.md): a world and agents in their own processes."""
     from conftest import clickswarm, stop_process
 
     summary = tmp_path / "summary.json"

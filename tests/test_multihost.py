@@ -1,6 +1,6 @@
 """Across hosts: router and world on one host, agents on two others, built from
 network namespaces joined by veth pairs (swarm/netns.py), with a router on every
-host as the README recommends. Cutting one host's link freezes its robots at once
+host as the guide recommends (docs/hosts.md). Cutting one host's link freezes its robots at once
 (no tick reaches them); the world sees them lost within 1.5 s while the rest of
 the team goes on; restoring the link lets them rejoin and the game finish with no
 collision.

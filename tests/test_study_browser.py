@@ -101,7 +101,7 @@ def test_a_players_two_game_study(tmp_path: Path) -> None:
                         "clickswarm.study().state === 'ready'", timeout=60_000)
                     banner = page.inner_text("#study")
                     assert f"player {PLAYER}" in banner and f"game {k} of 2" in banner, banner
-                    if k == 2 and os.environ.get("CLICKSWARM_UPDATE_DOCS"):  # the README's
+                    if k == 2 and os.environ.get("CLICKSWARM_UPDATE_DOCS"):  # the guide's
                         page.screenshot(path=str(ROOT / "docs" / "study.png"))
                     page.click("#start")
                     made.append(play_one_game(page, config))

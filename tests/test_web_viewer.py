@@ -82,7 +82,7 @@ def test_play_viewer_web_serves_the_game_to_a_browser(tmp_path: Path) -> None:
     assert not pid_alive(pid), "the rerun web viewer outlived play"
     shot = tmp_path / "web_viewer.png"
     shot.write_bytes(png)
-    if os.environ.get("CLICKSWARM_UPDATE_DOCS"):  # the README's picture
+    if os.environ.get("CLICKSWARM_UPDATE_DOCS"):  # the guide's picture
         shutil.copyfile(shot, ROOT / "docs" / "web_viewer.png")
 
 

@@ -34,8 +34,8 @@ RECONNECT_MS = 1000
 # zenoh's default (DATA) gives the game its own queue on every link, so bulk or
 # foreign traffic at the default priority cannot crowd it out of the router
 GAME_PRIORITY = zenoh.Priority.INTERACTIVE_HIGH
-# where the README tells how to give a session credentials (user/password, TLS)
-HOSTS_SECTION = "README: 'Running the processes by hand, on one or several hosts'"
+# where the guide tells how to give a session credentials (user/password, TLS)
+HOSTS_SECTION = "docs/hosts.md: 'Who may use the bus'"
 NOTHING_ANSWERED = ("nothing answered there (start one with `clickswarm router`, or give the "
                     "game's bus with --connect: `play` prints it)")
 # how long a refused session's endpoint is given to accept a plain TCP connection
