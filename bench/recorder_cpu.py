@@ -2,8 +2,8 @@
 
 Plays one lockstep game (default A, seed 1, policy none) recorded, reads back the
 bus stream it holds (payloads and liveliness changes, in arrival order), then
-feeds that stream to :class:`swarm.recorder.Recorder` in a child process, as the
-recorder's loop would: ``handle`` for each sample, ``write`` and a flush of the
+feeds that stream to :class:`swarm.recording.recorder.Recorder` in a child process,
+as the recorder's loop would: ``handle`` for each sample, ``write`` and a flush of the
 file once ``FLUSH_SIM_S`` of sim time went by, robot visuals once every
 ``VISUALS_S`` of wall time at ``--speed`` times real time. No bus, no other
 process: only the recorder's own work. Prints, per run (the median of
@@ -15,9 +15,10 @@ process: only the recorder's own work. Prints, per run (the median of
   message, flushes included.
 
 ``--baseline-path DIR`` runs the same stream through the recorder of another
-tree (e.g. ``git archive 534b77e | tar -x -C /tmp/base``), alternately with this
-one, and prints this/baseline. Every run's file is read back: it must hold
-every payload of the stream, in order.
+tree (e.g. ``git archive 534b77e | tar -x -C /tmp/base``; a tree from before
+``swarm/recording/`` has ``swarm/recorder.py``), alternately with this one, and prints
+this/baseline. Every run's file is read back: it must hold every payload of the
+stream, in order.
 
     python bench/recorder_cpu.py [--config A] [--baseline-path DIR] [--repeats 20]
 """
@@ -56,15 +57,25 @@ def record_stream(config: str, out: Path) -> list[tuple[str, str, str]]:
 
 def run_worker(stream: Path, config: str, repeats: int, speed: float, out: Path) -> dict:
     """In the child: ``repeats`` games through the recorder of whatever tree is imported."""
-    from swarm import arena, bus, recorder
+    import swarm
+    from swarm import arena, bus
 
+    # by the tree's own files: the editable install finds swarm.recording in the working
+    # tree for a baseline tree without it
+    if (Path(swarm.__file__).parent / "recorder.py").is_file():  # from before swarm/recording/
+        from swarm import recorder  # type: ignore[attr-defined]
+
+        open_stream = recorder.open_stream
+    else:
+        from swarm.recording import recorder
+        from swarm.recording.rerun_log import open_stream
     items = [(kind, key, payload.encode()) for kind, key, payload in
              json.loads(stream.read_text())]
     game = arena.load_game(config)
     keys = bus.Keys(SESSION)
     runs = []
     for _ in range(repeats):
-        rec = recorder.open_stream(str(out), None, game.arena)
+        rec = open_stream(str(out), None, game.arena)
         r = recorder.Recorder(rec, keys, game)
         flush_s, flushes, next_visuals = 0.0, 0, 0.0
         cpu0, main0 = time.process_time(), time.thread_time()
@@ -125,8 +136,10 @@ def main() -> int:
 
     trees = {"this tree": HERE}
     if args.baseline_path:
-        if not (args.baseline_path / "swarm" / "recorder.py").is_file():
-            raise SystemExit(f"--baseline-path {args.baseline_path}: no swarm/recorder.py there")
+        if not any((args.baseline_path / "swarm" / f).is_file()
+                   for f in ("recording/recorder.py", "recorder.py")):
+            raise SystemExit(f"--baseline-path {args.baseline_path}: no recorder there "
+                             "(swarm/recording/recorder.py or swarm/recorder.py)")
         trees = {"baseline": args.baseline_path.resolve(), **trees}
     with tempfile.TemporaryDirectory() as tmp:
         stream = Path(tmp) / "stream.json"

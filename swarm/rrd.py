@@ -1,6 +1,6 @@
 """Read a clickswarm recording (.rrd) back: the bus messages, in the order they arrived.
 
-The recorder (``swarm/recorder.py``) stores every bus payload verbatim as the
+The recorder (:mod:`swarm.recording`) stores every bus payload verbatim as the
 text component ``payload`` of entity ``bus``, next to its relative ``key``
 (``robot/r1/pose``), indexed by the ``arrival`` sequence timeline (plus ``tick``
 and ``sim_time``); every liveliness change as ``liveliness`` (``put``/``delete``)

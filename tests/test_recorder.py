@@ -14,7 +14,8 @@ from conftest import clickswarm, stop_process
 
 from swarm import bus, rrd
 from swarm import messages as m
-from swarm.recorder import NICE
+from swarm.host import wait_for
+from swarm.recording.recorder import NICE
 
 SESSION = "rectest"
 
@@ -63,12 +64,8 @@ def sample_stream() -> list[tuple[str, m.Message]]:
 
 
 def wait_alive(session, keys: bus.Keys, role: str, timeout: float = 15.0) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if bus.alive_ids(session, keys, role, timeout=0.5):
-            return
-        time.sleep(0.05)
-    raise TimeoutError(f"no {role} liveliness token after {timeout} s")
+    wait_for(lambda: bus.alive_ids(session, keys, role, timeout=0.5), timeout,
+             f"no {role} liveliness token", 0.05)
 
 
 def start_recorder(router: str, out: Path, *extra: str) -> subprocess.Popen:
@@ -294,13 +291,13 @@ def arena_view_bounds(path: Path) -> dict[str, list[float]]:
 
 
 def test_the_2d_view_shows_the_whole_arena(tmp_path: Path) -> None:
-    from swarm import recorder
     from swarm.arena import load_game
+    from swarm.recording import rerun_log
 
     game = load_game("A")
     path = tmp_path / "bounds.rrd"
-    rec = recorder.open_stream(str(path), None, game.arena)
-    recorder.log_arena(rec, game)
+    rec = rerun_log.open_stream(str(path), None, game.arena)
+    rerun_log.log_arena(rec, game)
     rec.disconnect()
     got = arena_view_bounds(path)
     a = game.arena
@@ -331,7 +328,7 @@ def test_visuals_drawn_from_the_kept_messages(tmp_path: Path) -> None:
     the mode before it; the closest pair at each tick; state changes, events and paths."""
     import itertools
 
-    from swarm import recorder
+    from swarm.recording import recorder, rerun_log
 
     def state(r: str, k: int, x: float, mode: str = "moving", paused_by: str = "",
               tracked: bool = False) -> m.RobotState:
@@ -354,7 +351,7 @@ def test_visuals_drawn_from_the_kept_messages(tmp_path: Path) -> None:
     stream.append(("event", m.Event(kind="collision", t_s=0.4, robots=["r1", "r3"])))
     keys = bus.Keys(SESSION)
     out = tmp_path / "visuals.rrd"
-    rec = recorder.open_stream(str(out), None)
+    rec = rerun_log.open_stream(str(out), None)
     r = recorder.Recorder(rec, keys, None)
     for i, (key, msg) in enumerate(stream):
         r.handle("data", keys(key), m.encode(msg))
@@ -370,7 +367,7 @@ def test_visuals_drawn_from_the_kept_messages(tmp_path: Path) -> None:
     assert column(out, "/robots/r2/pose", "Points2D:positions") == []  # the tracker's: none
     colours = column(out, "/robots/r1/pose", "Points2D:colors")
     moving, paused = (int.from_bytes(bytes((*c, 255)), "big") for c in (
-        recorder.MODE_COLOURS["moving"], recorder.OPERATOR_PAUSE_COLOUR))
+        rerun_log.MODE_COLOURS["moving"], rerun_log.OPERATOR_PAUSE_COLOUR))
     assert colours[1:] == [moving, moving, paused]  # the state's pose, then its mode
     # the closest pair at each tick, from the poses before it; a tracked robot's truth
     # stands in for its pose only until there is one: here r2 stays where it was first

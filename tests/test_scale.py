@@ -13,6 +13,7 @@ import time
 import pytest
 
 from swarm import bus, messages
+from swarm.host import wait_for
 
 HEAVY = ("cv2", "matplotlib", "sklearn", "rerun", "aiohttp")
 
@@ -63,7 +64,8 @@ def test_inbox_order_timeouts_liveliness_and_no_echo(router):
         inbox.subscribe(keys.alive("agent"), kind="liveliness")
         own = bus.Publishers(a, [keys.robot("r1", "pose")])
         other = bus.Publishers(b, [keys.robot("r2", "pose"), keys.robot("r2", "state")])
-        time.sleep(0.3)
+        wait_for(lambda: other.matching(keys.robot("r2", "pose")), 10,
+                 "the inbox's subscriber did not reach the other session")
         t0 = time.monotonic()
         assert inbox.get(timeout=0.1) is None
         waited = time.monotonic() - t0
@@ -93,7 +95,7 @@ def test_inbox_order_timeouts_liveliness_and_no_echo(router):
 def test_disk_flusher_reports_after_the_flush_and_folds_requests():
     import threading
 
-    from swarm.recorder import DiskFlusher
+    from swarm.recording.recorder import DiskFlusher
 
     events: list[str] = []
     gate = threading.Event()

@@ -1,0 +1,394 @@
+"""``clickswarm record``: the session, as it comes on the bus, in a rerun .rrd file.
+
+The recorder subscribes to ``clickswarm/<session>/**`` and to liveliness, and
+writes one .rrd per game (what it holds: :mod:`swarm.recording`). The world's
+relay, ``robot/<id>/@tick``, is not under ``**``: it repeats what is recorded as it
+came. :class:`Recorder` turns samples into rows (no zenoh in it); :func:`main` is
+the process around it.
+
+Crash safety: buffered rows are written and the stream flushed to the file
+(on a thread of its own, :class:`DiskFlusher`, which then reports what is on disk)
+once ``FLUSH_SIM_S`` of sim time went by (but at most every ``FLUSH_S`` = 2 ms
+of wall time) or every ``FLUSH_MAX_S`` of wall time (:func:`_due`), so a recorder
+killed with SIGKILL loses about 0.25-0.5 s of sim time in a lockstep game running 50x
+real time, and at most 0.25 s in a realtime one. Robots, text logs and the closest pair
+distance, which the reader does not need, are written at most every ``VISUALS_S``.
+The recorder stops on SIGINT/SIGTERM or after recording the Event ``game_end``, and
+then finalizes the file (footer). ``clickswarm record`` runs ``NICE`` nicer than the
+game (``--nice``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import itertools
+import logging
+import os
+import threading
+import time
+from collections import defaultdict
+from collections.abc import Callable, Sequence
+from pathlib import Path as FilePath
+from typing import Any
+
+import numpy as np
+
+from swarm import arena as arena_mod
+from swarm import bus, messages
+from swarm import messages as m
+from swarm.recording.rerun_log import (
+    IDLE,
+    TRUTH_COLOUR,
+    BusRow,
+    PathRow,
+    RobotRow,
+    ScalarRow,
+    Stamped,
+    TextRow,
+    colour_of,
+    log_arena,
+    log_paths,
+    log_raw,
+    log_robot_label,
+    log_robots,
+    log_scalar,
+    log_scalars,
+    log_texts,
+    open_stream,
+    set_times,
+)
+from swarm.rrd import ALIVE_ENTITY, BUS_ENTITY, LIVELINESS, PAYLOAD
+
+log = logging.getLogger(__name__)
+
+# at most this often (wall time) ...: the world stays within RECORDER_SLACK_S (0.9 s) of
+# sim time of what the recorder reported, so at 60x real time the report of every
+# FLUSH_SIM_S has 0.65 sim s = 11 ms of wall time to come, write and flush included
+FLUSH_S = 0.002
+FLUSH_SIM_S = 0.25  # ... once this much sim time went by ...
+STATUS_KEY = "recorder/status"
+FLUSH_MAX_S = 0.25  # ... or this much wall time (realtime games: 4 flushes a second)
+VISUALS_S = 0.25  # robot visuals (not needed to read the file back) at most this often
+# ``clickswarm record`` runs this much nicer than the game: in lockstep it is no part of the
+# tick's critical path (the world waits for it only RECORDER_SLACK_S behind), so its work
+# goes where the world and the agents leave a core idle instead of between them
+NICE = 10
+
+
+class Snapshot(Stamped, frozen=True):
+    """Where the robots were at a tick, for the closest pair distance."""
+
+    positions: tuple[tuple[float, float], ...]
+
+
+class Recorder:
+    """Turns bus samples into rows and visuals; owns no zenoh state.
+
+    :meth:`handle` decodes each sample strictly (a malformed one is dropped and
+    counted, never recorded) and keeps a row of it, and the message itself when it is
+    drawn; :meth:`write` hands the rows to rerun in columns built once per write for
+    all entities (:func:`~swarm.recording.rerun_log.send_grouped`: rerun's Python costs
+    per call more than per row), and with visuals turns the kept messages into points,
+    strips and text in one go (one warm loop instead of a bit of work between every two
+    waits for the bus). A robot state's pose is drawn once:
+    on ``robots/<id>/pose`` when the team steers by it, else (tracked) on
+    ``robots/<id>/truth``, beside the tracker's."""
+
+    def __init__(self, rec: Any, keys: bus.Keys, game: arena_mod.GameConfig | None) -> None:
+        self.rec = rec
+        self.keys = keys
+        # asked once per sample, and keys repeat (message_type is cached alike)
+        self._relative = functools.lru_cache(maxsize=4096)(keys.relative)
+        self.drops = messages.DropCounter("recorder")
+        self.arrival = itertools.count()
+        self.tick = 0
+        self.t_s = 0.0
+        self.recorded = 0
+        self.poses: dict[str, tuple[float, float]] = {}  # the latest, for the closest pair
+        self.modes: dict[str, tuple[str, str]] = {}
+        self._colours: dict[str, tuple[int, int, int]] = {}
+        self._payloads: list[BusRow] = []
+        self._alive: list[BusRow] = []
+        self._robots: defaultdict[str, list[RobotRow]] = defaultdict(list)
+        self._texts: defaultdict[str, list[TextRow]] = defaultdict(list)
+        self._paths: defaultdict[str, list[PathRow]] = defaultdict(list)
+        self._entities: dict[str, str] = {}
+        self._drawn: list[tuple[BusRow, Any]] = []  # messages to draw, with their rows
+        self._closest: list[Snapshot] = []
+        self._visuals: dict[type, Callable[[str, Any, int, int, float], None]] = {
+            m.Tick: self._on_tick, m.Pose: self._on_pose, m.RobotState: self._on_state,
+            m.Path: self._on_text, m.Command: self._on_text, m.RightOfWay: self._on_text,
+            m.Event: self._on_text}
+        self.flushed_t_s = 0.0
+        self._logged_drops = 0
+        if game is not None:
+            log_arena(rec, game)
+
+    def handle(self, kind: str, key: str, payload: bytes) -> bool:
+        """Record one sample; True when it was the Event ``game_end``."""
+        rel = self._relative(key)
+        if rel == STATUS_KEY:
+            return False  # its own report: what it says is in the file already
+        if kind.startswith("liveliness"):
+            self._alive.append(BusRow(next(self.arrival), self.tick, self.t_s, rel,
+                                      kind.rsplit(":", 1)[-1]))
+            return False
+        cls = bus.message_type(rel)
+        if cls is None:
+            self.drops.drop(rel, "no message type for this key")
+            return False
+        msg = self.drops.decode(cls, rel, payload)
+        if msg is None:
+            return False
+        if isinstance(msg, m.Tick):
+            self.tick, self.t_s = msg.seq, msg.t_s
+        t_s = getattr(msg, "t_s", self.t_s)
+        tick = getattr(msg, "seq", self.tick)  # a per-tick message's own tick
+        arrival = next(self.arrival)
+        row = BusRow(arrival, tick, t_s, rel, payload.decode())
+        self._payloads.append(row)
+        self.recorded += 1
+        if cls in self._visuals:
+            self._drawn.append((row, msg))
+        return isinstance(msg, m.Event) and msg.kind == "game_end"
+
+    def _on_tick(self, rel: str, msg: m.Tick, arrival: int, tick: int, t_s: float) -> None:
+        if len(self.poses) >= 2:
+            self._closest.append(Snapshot(arrival, tick, t_s, tuple(self.poses.values())))
+
+    def _on_pose(self, rel: str, msg: m.Pose, arrival: int, tick: int, t_s: float) -> None:
+        truth = rel.endswith("/truth")
+        if not truth or msg.robot not in self.poses:
+            self.poses[msg.robot] = (msg.x_m, msg.y_m)
+        entity = self._entities.get(rel)
+        if entity is None:
+            entity = self._entities[rel] = "robots/" + rel.removeprefix("robot/")
+            if not truth:
+                log_robot_label(self.rec, entity, msg.robot)
+        if truth:
+            radius, colour = arena_mod.ROBOT_RADIUS_M / 3, TRUTH_COLOUR
+        else:
+            radius, colour = arena_mod.ROBOT_RADIUS_M, self._colours.get(msg.robot, IDLE)
+        self._robots[entity].append(RobotRow(arrival, tick, t_s, msg.x_m, msg.y_m, msg.yaw_rad,
+                                             radius, colour))
+
+    def _on_state(self, rel: str, msg: m.RobotState, arrival: int, tick: int,
+                  t_s: float) -> None:
+        drawn = m.poses_of(rel, msg)  # drawn as if they came on their own keys, but a
+        if len(drawn) == 2:  # truth that is also the pose others steer by only once
+            drawn = drawn[1:]
+        for key, pose in drawn:
+            self._on_pose(key, pose, arrival, tick, t_s)
+        mode = (msg.mode, msg.paused_by)
+        if self.modes.get(msg.robot) != mode:
+            self.modes[msg.robot] = mode
+            self._colours[msg.robot] = colour_of(*mode)
+            self._texts[f"log/state/{msg.robot}"].append(TextRow(
+                arrival, tick, t_s, f"{msg.robot} {msg.mode}"
+                + (f" by {msg.paused_by}" if msg.paused_by else "") + f" ({msg.goal})", "INFO"))
+
+    def _on_text(self, rel: str, msg: Any, arrival: int, tick: int, t_s: float) -> None:
+        """Paths, and commands, right of way and events as text logs."""
+        if isinstance(msg, m.Path):
+            self._paths["robots/" + rel.removeprefix("robot/")].append(
+                PathRow(arrival, tick, t_s, msg))
+            return
+        if isinstance(msg, m.Command):
+            target = msg.robot or ("fleet" if rel == "fleet/cmd" else rel.split("/")[1])
+            entity, level = "log/commands", "WARN"
+            text = f"{msg.issued_by}: {msg.op} {target}" + (f" {msg.policy}" if msg.policy else "")
+        elif isinstance(msg, m.RightOfWay):
+            entity, level = f"log/row/{msg.robot}", "DEBUG"
+            text = (f"{msg.robot} {msg.kind} vs {msg.other} (remaining {msg.remaining_m:.2f} m, "
+                    f"alteration {msg.alteration_cost_m:.2f} m)")
+        else:
+            entity, level = "log/events", "ERROR" if msg.kind == "collision" else "INFO"
+            text = f"{msg.kind} {' '.join(msg.robots)}".strip()
+        self._texts[entity].append(TextRow(arrival, tick, t_s, text, level))
+
+    def flush(self, visuals: bool = True) -> None:
+        """Write the buffered rows (and robot visuals) and push everything to the file."""
+        self.write(visuals)
+        self.rec.flush(timeout_sec=5.0)
+
+    def status(self) -> m.RecorderStatus:
+        """What :meth:`write` has handed to the stream (on disk once it is flushed)."""
+        return m.RecorderStatus(seq=self.tick, t_s=self.t_s, messages=self.recorded,
+                                dropped=self.drops.total)
+
+    def write(self, visuals: bool = True) -> None:
+        """Hand the buffered rows (and robot visuals) to the stream, without waiting."""
+        if self._payloads:
+            log_raw(self.rec, BUS_ENTITY, PAYLOAD, self._payloads)
+            self._payloads = []
+        if self._alive:
+            log_raw(self.rec, ALIVE_ENTITY, LIVELINESS, self._alive)
+            self._alive = []
+        if visuals:
+            self._write_visuals()
+        self.flushed_t_s = self.t_s
+        if self.drops.total != self._logged_drops:
+            self._logged_drops = self.drops.total
+            set_times(self.rec, next(self.arrival), self.tick, self.t_s)
+            log_scalar(self.rec, "recorder/dropped", float(self.drops.total))
+
+    def _write_visuals(self) -> None:
+        """Draw the kept messages, then hand robots, text logs, paths and the closest pair
+        distance to the stream."""
+        on = self._visuals
+        for row, msg in self._drawn:
+            on[type(msg)](row.key, msg, row.arrival, row.tick, row.t_s)
+        self._drawn = []
+        log_robots(self.rec, self._robots)
+        log_texts(self.rec, self._texts)
+        log_paths(self.rec, self._paths)
+        for group in (self._robots, self._texts, self._paths):
+            group.clear()
+        if self._closest:
+            closest = closest_pairs([s.positions for s in self._closest])
+            log_scalars(self.rec, "metrics/closest_pair_m",
+                        [ScalarRow(s.arrival, s.tick, s.t_s, d)
+                         for s, d in zip(self._closest, closest, strict=True)])
+            self._closest = []
+
+
+def closest_pairs(snapshots: Sequence[Sequence[tuple[float, float]]]) -> list[float]:
+    """The closest pair distance of each snapshot of robot positions (2 robots or more),
+    in one array operation per run of snapshots with as many robots."""
+    out: list[float] = []
+    for _, run in itertools.groupby(snapshots, len):
+        xy = np.array(list(run), dtype=np.float64)  # (snapshots, robots, 2)
+        d = np.hypot(xy[:, :, None, 0] - xy[:, None, :, 0], xy[:, :, None, 1] - xy[:, None, :, 1])
+        d[:, np.arange(xy.shape[1]), np.arange(xy.shape[1])] = np.inf
+        out.extend(d.min(axis=(1, 2)).tolist())
+    return out
+
+
+# --- the process -------------------------------------------------------------------------------
+
+class DiskFlusher:
+    """Flushes the stream to the file on its own thread, then reports what is on disk.
+
+    A flush waits for the file (tens of ms on a busy disk); done in the main loop it
+    stopped the recorder taking in messages meanwhile, and the world, which stays
+    within ``RECORDER_SLACK_S`` of the recorder, waited with it. Requests that come
+    while a flush runs are folded into the next one (the latest status wins)."""
+
+    def __init__(self, rec: Any, report: Callable[[m.RecorderStatus], None]) -> None:
+        self._rec, self._report = rec, report
+        self._cond = threading.Condition()
+        self._pending: m.RecorderStatus | None = None
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name="recorder-flush", daemon=True)
+        self._thread.start()
+
+    def request(self, status: m.RecorderStatus) -> None:
+        """Flush what was written so far, then report ``status``."""
+        with self._cond:
+            self._pending = status
+            self._cond.notify()
+
+    def close(self) -> None:
+        """Finish the pending flush and stop."""
+        with self._cond:
+            self._closed = True
+            self._cond.notify()
+        self._thread.join()
+
+    def _run(self) -> None:
+        while True:
+            with self._cond:
+                while self._pending is None and not self._closed:
+                    self._cond.wait()
+                if self._pending is None:
+                    return
+                status, self._pending = self._pending, None
+            self._rec.flush(timeout_sec=5.0)
+            self._report(status)
+
+
+def check_output(out: str, viewer: str | None, flag: str = "--out") -> None:
+    """The recording's file name and viewer, checked (``play`` checks them up front)."""
+    target = FilePath(out)
+    if target.suffix != ".rrd":
+        raise ValueError(f"{flag} {out}: expected a .rrd file name")
+    if not target.parent.is_dir():
+        raise ValueError(f"{flag} {out}: directory {target.parent} does not exist")
+    if viewer not in (None, "spawn") and "://" not in viewer:
+        raise ValueError(f"--viewer {viewer}: expected 'spawn' or a URL like "
+                         "rerun+http://127.0.0.1:9876/proxy")
+
+
+def main(options: bus.BusOptions, out: str, viewer: str | None, config: str | None,
+         stop: threading.Event | None = None, nice: int = 0) -> int:
+    stop = bus.stop_on_signals(stop)
+    if not 0 <= nice <= 19:
+        raise ValueError(f"--nice {nice}: expected 0 (as nice as the game) to 19")
+    if nice:
+        os.nice(nice)  # before any thread starts (zenoh's, rerun's, a spawned viewer): they
+        # inherit it
+    check_output(out, viewer)
+    game = arena_mod.load_game(config) if config else None
+    keys = bus.Keys(options.session)
+    with bus.open_session(options) as session:
+        inbox = bus.Inbox(session)
+        inbox.subscribe(keys.all)
+        inbox.subscribe(keys("alive/**"), kind="liveliness")
+        rec = open_stream(out, viewer, game.arena if game else None)
+        recorder = Recorder(rec, keys, game)
+        token = session.liveliness().declare_token(keys.alive("recorder", "recorder"))
+        log.info("recording session %s to %s", options.session, out)
+        status = session.declare_publisher(keys(STATUS_KEY))
+        flusher = DiskFlusher(rec, lambda s: status.put(messages.encode(s)))
+        try:
+            _loop(inbox, recorder, stop, lambda: flusher.request(recorder.status()))
+        finally:
+            flusher.close()
+            token.undeclare()
+            recorder.flush()
+            rec.disconnect()
+    log.info("recorded %d messages to %s (%d dropped)", recorder.recorded, out,
+             recorder.drops.total)
+    return 0
+
+
+def _due(recorder: Recorder, last: float) -> float:
+    """When (monotonic time) the next write is due, the last one at ``last``: ``FLUSH_S``
+    after it once ``FLUSH_SIM_S`` of sim time went by unwritten, else ``FLUSH_MAX_S``."""
+    behind = recorder.t_s - recorder.flushed_t_s >= FLUSH_SIM_S
+    return last + (FLUSH_S if behind else FLUSH_MAX_S)
+
+
+def _loop(inbox: bus.Inbox, recorder: Recorder, stop: threading.Event,
+          report: Callable[[], None]) -> None:
+    last = last_visuals = time.monotonic()
+    while not stop.is_set():
+        item = inbox.get(timeout=max(0.0, _due(recorder, last) - time.monotonic()))
+        if item is not None and recorder.handle(*item):
+            log.debug("game_end: stopping")
+            return
+        now = time.monotonic()
+        if now >= _due(recorder, last):
+            visuals = now - last_visuals >= VISUALS_S
+            recorder.write(visuals)
+            report()
+            last = now
+            last_visuals = now if visuals else last_visuals
+    for item in inbox.drain():  # what arrived before the signal
+        if recorder.handle(*item):
+            return
+
+
+def add_commands(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("record", help="record the session to a rerun .rrd file")
+    p.add_argument("--out", required=True, metavar="FILE.rrd", help="the recording to write")
+    p.add_argument("--viewer", metavar="spawn|URL",
+                   help="also stream to a rerun viewer: 'spawn' one, or a gRPC URL")
+    p.add_argument("--config", metavar="GAME",
+                   help="game configuration whose arena and points are logged (A, C, ...)")
+    p.add_argument("--nice", type=int, default=NICE, metavar="N",
+                   help=f"run N nicer than the game (default {NICE}; 0: as nice as it)")
+    bus.add_bus_arguments(p)
+    p.set_defaults(func=lambda a: main(bus.BusOptions.from_args(a), a.out, a.viewer, a.config,
+                                       nice=a.nice))
