@@ -25,7 +25,8 @@ from swarm.keys import RELAY
 log = logging.getLogger(__name__)
 
 RobotId = Annotated[str, msgspec.Meta(pattern=r"^[A-Za-z][A-Za-z0-9_-]{0,31}$")]
-Name = Annotated[str, msgspec.Meta(max_length=256)]
+NAME_MAX_CHARS = 256  # a name, a goal, a policy spec
+Name = Annotated[str, msgspec.Meta(max_length=NAME_MAX_CHARS)]
 
 
 # every float on the bus is finite: msgspec checks the bounds while it decodes, in C (NaN
@@ -194,7 +195,10 @@ class Path(_Message, frozen=True):
 
 
 class Command(_Message, frozen=True):
-    """An operator's command to one robot (``robot/<id>/cmd``) or all (``fleet/cmd``)."""
+    """An operator's command to one robot (``robot/<id>/cmd``) or all (``fleet/cmd``).
+
+    A ``resume`` also overrides the robot's policy: a robot its policy holds goes until
+    its policy lets it go by itself (``swarm.agent``)."""
 
     op: Literal["pause", "resume", "toggle", "set_policy"]
     issued_by: Name
@@ -202,6 +206,12 @@ class Command(_Message, frozen=True):
     robot: Annotated[str, msgspec.Meta(pattern=r"^([A-Za-z][A-Za-z0-9_-]{0,31})?$")] = ""
     policy: Name = ""
     view_t_s: Real | None = None
+    # a correction of the robot's policy (``clickswarm learn``): a pause of a robot the
+    # policy let go, or a resume of one it held; ``policy_said`` is what the policy had
+    # decided in the view the operator clicked from ("": not known, as under an operator
+    # pause)
+    intervention: bool = False
+    policy_said: Literal["", "go", "pause"] = ""
 
 
 class RightOfWay(_Message, frozen=True):
@@ -380,9 +390,11 @@ class DropCounter:
 _BY_KEY: dict[str, type[Message]] = {
     "clock": Tick, "event": Event, "fleet/cmd": Command, "tracker/status": TrackerStatus,
     "recorder/status": RecorderStatus, "auction/announce": Announce, "auction/award": Award}
+# ``truth``: a robot's sim truth, which no process publishes any more; recordings made
+# when agents did still hold it, and they stay readable
 _BY_ROBOT_TOPIC: dict[str, type[Message]] = {
     "pose": Pose, "state": RobotState, RELAY: RobotTick, "path": Path, "cmd": Command,
-    "row": RightOfWay}
+    "row": RightOfWay, "truth": Pose}
 
 
 @functools.lru_cache(maxsize=4096)  # asked once per message received: keys repeat
