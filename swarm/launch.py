@@ -37,25 +37,12 @@ from typing import Any
 import msgspec
 
 from swarm import bus, policies, ros2
+from swarm import options as opts
 from swarm import team as team_file
 from swarm.agent import AgentOptions
 from swarm.arena import load_game
 from swarm.host import die_with_parent, free_port, http_ok, port_problem, wait_for, wait_port
-from swarm.options import (
-    CONFIG,
-    DT,
-    LOOKAHEAD,
-    MAX_SIM_TIME,
-    MODE,
-    ROBOTS,
-    SEED,
-    SPEED,
-    add_arguments,
-    argv_of,
-    derive,
-    opt,
-    shared,
-)
+from swarm.options import add_arguments, argv_of, derive, opt, shared
 from swarm.ros2_robot import RobotOptions
 from swarm.world import WorldOptions, format_summary
 
@@ -165,18 +152,18 @@ class PlayOptions:
     a key of a team file, :mod:`swarm.team`); the defaults here are the only ones, and
     the world's, agents' and stand-ins' options are made from them (:func:`derive`)."""
 
-    config: str = shared(CONFIG)
-    robots: int | None = shared(ROBOTS)
+    config: str = shared(opts.CONFIG)
+    robots: int | None = shared(opts.ROBOTS)
     policy: str = opt("none", "policy for all robots (none, fixed, ttc, orca, "
                       "mined:FILE[@toggle]) or r1=fixed,r2=ttc,... (others none)")
-    seed: int = shared(SEED)
-    mode: str = shared(MODE, default="", help="lockstep (reproducible, as fast as it goes; "
+    seed: int = shared(opts.SEED)
+    mode: str = shared(opts.MODE, default="", help="lockstep (reproducible, as fast as it goes; "
                        "the default) or realtime (wall time; the default when a robot is a "
                        "ROS 2 base)")
-    max_sim_time_s: float = shared(MAX_SIM_TIME)
-    dt_s: float = shared(DT)
-    speed: float = shared(SPEED)
-    lookahead: int = shared(LOOKAHEAD)
+    max_sim_time_s: float = shared(opts.MAX_SIM_TIME)
+    dt_s: float = shared(opts.DT)
+    speed: float = shared(opts.SPEED)
+    lookahead: int = shared(opts.LOOKAHEAD)
     session: str = opt("default", "session name on the bus: keys under clickswarm/<session>/")
     connect: str | None = None  # an endpoint: join that router instead of starting one
     zenoh_config: str | None = None  # every child's --zenoh-config (the world's too)
