@@ -13,6 +13,12 @@ A condition is a team policy spec, optionally with a label, ``LABEL:=SPEC``:
   ``player:FILE.rrd[,FILE.rrd...]`` -> ``player-recorded``, recorded games whose
   figures are read from the files (:mod:`deploy.players`), no game is run.
 
+A policy's parameters are set in its spec (``fixed:range_cm=25``); a list of values,
+``fixed:range_cm=25,35,45`` or ``r1=ttc:horizon_s=2,4,*=fixed``, is one condition per value
+(per combination, for several lists), labelled with what it sets:
+``all-fixed[range_cm=25]``, ``mixed-fixed-ttc[r1.horizon_s=2]``; they form a sweep
+(``Condition.family``, ``Condition.params``), which :mod:`deploy.plots` draws.
+
 The paper's Tables 2 and 3 need conditions a user may not have listed: the policy
 mined from a player on r1 only (the others ``none``), and one mined robot with a
 fixed one on the test cases; :func:`paper_conditions` adds them.
@@ -20,9 +26,13 @@ fixed one on the test cases; :func:`paper_conditions` adds them.
 
 from __future__ import annotations
 
+import itertools
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+
+from swarm.policies import PARAM_SEP, is_team
 
 DEFAULT_CONFIGS = ("A", "C", "D", "intersect", "close")
 TEST_CASES = ("intersect", "close")  # the paper's Fig. 5 and Table 3
@@ -39,6 +49,8 @@ class Condition:
     label: str
     spec: str
     configs: tuple[str, ...] | None = None  # run only on these (None: every configuration)
+    family: str = ""  # the condition it was expanded from (a list of parameter values)
+    params: tuple[tuple[str, str], ...] = ()  # the parameters the spec sets: (r1.)NAME, value
 
     @property
     def persona(self) -> str | None:
@@ -65,7 +77,7 @@ class Condition:
         """The spec as ``clickswarm play --policy`` takes it, for these robots."""
         if self.spec.startswith(PLAYER):
             return "none"
-        if "=" not in self.spec:
+        if not is_team(self.spec):
             return self.spec
         named, default = [], None
         for part in self.spec.split(","):
@@ -81,8 +93,8 @@ class Condition:
 
 
 def policy_kind(policy: str) -> str:
-    """``mined:FILE`` -> ``mined``; any other policy spec is its own kind."""
-    return "mined" if policy.startswith("mined:") else policy
+    """``mined:FILE`` -> ``mined``, ``fixed:range_cm=25`` -> ``fixed``: the policy's name."""
+    return policy.partition(":")[0]
 
 
 def default_label(spec: str) -> str:
@@ -91,7 +103,7 @@ def default_label(spec: str) -> str:
     if spec.startswith(PLAYER):
         persona = Condition("", spec).persona
         return f"player-{persona}" if persona else "player-recorded"
-    if "=" not in spec:
+    if not is_team(spec):
         kinds = {policy_kind(spec)}
     else:
         kinds = {policy_kind(part.partition("=")[2].strip()) for part in spec.split(",")}
@@ -105,7 +117,8 @@ def default_label(spec: str) -> str:
 
 
 def parse_conditions(text: str) -> list[Condition]:
-    """``SPEC[;SPEC...]``, each ``SPEC`` or ``LABEL:=SPEC``; ValueError says what is wrong."""
+    """``SPEC[;SPEC...]``, each ``SPEC`` or ``LABEL:=SPEC``, a list of parameter values one
+    condition per value; ValueError says what is wrong."""
     conditions = []
     for raw in text.split(";"):
         raw = raw.strip()
@@ -119,11 +132,15 @@ def parse_conditions(text: str) -> list[Condition]:
             raise ValueError(f"--policies: condition {raw!r} has no policy spec")
         if spec.startswith(PLAYER):
             check_player(spec)
-        for part in spec.split(",") if "=" in spec and not spec.startswith(PLAYER) else []:
-            if "=" not in part or not part.partition("=")[2].strip():
-                raise ValueError(f"--policies: {part!r} in {spec!r} is not ROBOT=POLICY "
-                                 "(or *=POLICY)")
-        conditions.append(Condition(label or default_label(spec), spec))
+            conditions.append(Condition(label or default_label(spec), spec))
+            continue
+        expanded = expand(spec)
+        base = label or default_label(expanded[0][0])
+        for one, params in expanded:
+            named = label if label and len(expanded) == 1 else base + (
+                "[" + ",".join(f"{k}={v}" for k, v in params) + "]" if params else "")
+            conditions.append(Condition(named, one, family=raw if len(expanded) > 1 else "",
+                                        params=params))
     if not conditions:
         raise ValueError("--policies is empty; expected SPEC[;SPEC...], e.g. 'fixed;mined:p.json'")
     labels = [c.label for c in conditions]
@@ -132,6 +149,71 @@ def parse_conditions(text: str) -> list[Condition]:
             raise ValueError(f"--policies: two conditions are named {label!r}; give each a "
                              f"label, LABEL{LABEL_SEP}SPEC")
     return conditions
+
+
+def team_parts(spec: str) -> list[tuple[str, str]]:
+    """``r1=ttc:horizon_s=2,4,*=fixed`` -> [(r1, ttc:horizon_s=2,4), (*, fixed)]: a part
+    without ``=`` is one more value of the part before's last parameter."""
+    parts: list[tuple[str, str]] = []
+    for part in spec.split(","):
+        robot, sep, policy = part.partition("=")
+        if not sep and parts and "=" in parts[-1][1]:
+            parts[-1] = (parts[-1][0], f"{parts[-1][1]},{part.strip()}")
+            continue
+        if not sep or not policy.strip():
+            raise ValueError(f"--policies: {part!r} in {spec!r} is not ROBOT=POLICY "
+                             "(or *=POLICY)")
+        parts.append((robot.strip(), policy.strip()))
+    return parts
+
+
+def expand(spec: str) -> list[tuple[str, tuple[tuple[str, str], ...]]]:
+    """Each spec a spec with lists of parameter values stands for, with the parameters it
+    sets (``r1.`` before a parameter of one robot's policy)."""
+    if not is_team(spec):
+        return _expand_policy(spec, "")
+    robots = [[(f"{robot}={one}", params) for one, params in _expand_policy(policy, robot)]
+              for robot, policy in team_parts(spec)]
+    return [(",".join(s for s, _ in combo), tuple(p for _, ps in combo for p in ps))
+            for combo in itertools.product(*robots)]
+
+
+PARAM = re.compile(r"^([a-z][a-z0-9_]*)=(.+)$")
+
+
+def _expand_policy(policy: str, robot: str) -> list[tuple[str, tuple[tuple[str, str], ...]]]:
+    from swarm import policies
+
+    name, _, rest = policy.partition(":")
+    entry = policies.registry().get(name)
+    if entry is None or entry.takes_argument or not rest:
+        return [(policy, ())]  # checked as a spec later (check_plan)
+    lists = []
+    for item in rest.split(PARAM_SEP):
+        m = PARAM.match(item.strip())
+        values = [v.strip() for v in m.group(2).split(",")] if m else []
+        if m is None or not all(values):
+            raise ValueError(f"--policies: {item!r} in {policy!r} is not PARAM=VALUE[,VALUE...] "
+                             f"(parameters of {name}: {entry.describe_params() or 'none'})")
+        lists.append([(m.group(1), v) for v in values])
+    out = []
+    for combo in itertools.product(*lists):
+        given = tuple((f"{robot}.{k}" if robot else k, v) for k, v in combo)
+        out.append((f"{name}:" + PARAM_SEP.join(f"{k}={v}" for k, v in combo), given))
+    return out
+
+
+def is_reference(c: Condition) -> bool:
+    """Every robot on ``fixed`` at its default parameters: what the statistics compare to."""
+    from swarm import policies
+
+    if c.recordings or c.persona or is_team(c.spec) or policy_kind(c.spec) != "fixed":
+        return False
+    try:
+        entry, _, values = policies.parse_spec(c.spec)
+    except ValueError:
+        return False
+    return all(values[k] == p.default for k, p in entry.params.items() if k in values)
 
 
 def check_player(spec: str) -> None:

@@ -4,12 +4,15 @@ A game's team metrics sum over its robots (the paper's Table 3 counts both
 robots' pauses); a row also has every robot's own figures. Each table cell is
 "mean (sd)" over the games of one condition on one configuration: number of
 pauses, total pause time and average pause time = mean total / mean number, as
-in the paper, plus collisions, mission time and mission completion. Then the
-paper's Table 2 (a player against the policy mined from that player, both as the
-paper deployed it, r1 alone mined, and on every robot) and Table 3 (the test
-cases: both mined, one of each), our figures beside the paper's
-(:mod:`miner.paper`), each with the game counts of both; and the fidelity of
-each mined policy to its player (collisions and mission time).
+in the paper, plus collisions, mission time and mission completion; beside it
+its 95 % bootstrap confidence interval and, against the condition on ``fixed``
+at its defaults, a Mann-Whitney U test with Cliff's delta, Holm-corrected over
+the table (:mod:`deploy.stats`). Then the paper's Table 2 (a player against the
+policy mined from that player, both as the paper deployed it, r1 alone mined,
+and on every robot) and Table 3 (the test cases: both mined, one of each), our
+figures (and their intervals) beside the paper's (:mod:`miner.paper`), each with
+the game counts of both; and the fidelity of each mined policy to its player
+(collisions and mission time).
 """
 
 from __future__ import annotations
@@ -19,10 +22,12 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
 
+from deploy import stats
 from deploy.conditions import (
     TEST_CASES,
     Condition,
     find,
+    is_reference,
     one_of_each_spec,
     policy_kind,
     r1_mined_spec,
@@ -74,6 +79,33 @@ PAPER_METRICS = METRICS[:3]  # what the paper's Tables 2 and 3 give
 MAX_TIME_RATIO = 1.10  # fidelity: a mined policy's mission time within 10 % of its player's
 
 
+# the metrics whose games are a sample: each has a confidence interval and a test
+SAMPLED = {METRICS[0]: "pauses", METRICS[1]: "pause_time_s", METRICS[3]: "average_pause_s",
+           METRICS[4]: "collisions", METRICS[6]: "sim_time_s"}
+RATIO = METRICS[2]  # mean total / mean number: an interval (games resampled whole), no test
+
+
+def samples(rows: Sequence[dict[str, Any]]) -> dict[str, list[float]]:
+    """Each sampled metric's values, one per game it counts (``cell_stats``' games)."""
+    ok = [r for r in rows if r["status"] == "ok"]
+    out = {}
+    for metric, column in SAMPLED.items():
+        games = [r for r in ok if (column != "average_pause_s" or int(r["pauses"]) > 0)
+                 and (column != "sim_time_s" or r["mission_complete"])]
+        out[metric] = [float(r[column]) for r in games]
+    return out
+
+
+def cell_cis(rows: Sequence[dict[str, Any]]) -> dict[str, str]:
+    """The 95 % confidence interval of every metric of a cell that has one ("-" else)."""
+    ok = [r for r in rows if r["status"] == "ok"]
+    out = dict.fromkeys(METRICS, "-")
+    out.update({m: stats.format_ci(stats.mean_ci(v)) for m, v in samples(rows).items()})
+    out[RATIO] = stats.format_ci(stats.ratio_ci([float(r["pauses"]) for r in ok],
+                                                [float(r["pause_time_s"]) for r in ok]))
+    return out
+
+
 def cell_stats(rows: Sequence[dict[str, Any]]) -> dict[str, str]:
     """Every table cell for the games of one condition on one configuration."""
     ok = [r for r in rows if r["status"] == "ok"]
@@ -104,29 +136,83 @@ def tables_markdown(rows: Sequence[dict[str, Any]], conditions: Sequence[Conditi
                     configs: Sequence[str], games: int,
                     pairings: Sequence[Pairing] = ()) -> str:
     """tables.md: Tables 2 and 3 of the paper, one row per metric and condition."""
-    cells = {(c.label, k): cell_stats([r for r in rows if r["condition"] == c.label
-                                       and r["config"] == k])
-             for c in conditions for k in configs}
+    of = {(c.label, k): [r for r in rows if r["condition"] == c.label and r["config"] == k]
+          for c in conditions for k in configs}
+    cells = {key: cell_stats(games) for key, games in of.items()}
+    cis = {key: cell_cis(games) for key, games in of.items()}
+    ref = reference(conditions)
+    tests = comparisons(of, conditions, configs, ref)
     lines = ["# Policy comparison (paper, Tables 2 and 3)", "",
              f"{games} game(s) per condition and configuration ({seed_range(rows, conditions)}), "
              "lockstep, one process per robot. Each cell is mean (standard deviation) over "
              "games of the team's figures (summed over its robots); average pause time is "
              "mean total pause time / mean number of pauses, as in the paper.", "",
+             how_to_read(ref, len(tests)), "",
              f"![mission time and total pause time per condition and configuration]"
              f"({COMPARISON_PNG})", "", "Conditions:", ""]
     lines += [f"- **{c.label}**: `{c.spec}`" + _condition_note(c) for c in conditions]
-    lines += ["", "| metric | condition | " + " | ".join(configs) + " |",
-              "|---|---|" + "---|" * len(configs)]
+    against = f"vs {ref.label}: p (Holm), δ" if ref else ""
+    head = [h for k in configs for h in (k, "95 % CI", against) if h]
+    lines += ["", "| metric | condition | " + " | ".join(head) + " |",
+              "|---|---|" + "---|" * len(head)]
     for m in METRICS:
-        lines.append(f"| **{m}** |" + " |" * (len(configs) + 1))
+        lines.append(f"| **{m}** |" + " |" * (len(head) + 1))
         for c in conditions:
-            lines.append(f"| | {c.label} | "
-                         + " | ".join(cells[(c.label, k)][m] for k in configs) + " |")
+            row = []
+            for k in configs:
+                row += [cells[(c.label, k)][m], cis[(c.label, k)][m]]
+                if ref is not None:
+                    row.append("reference" if c == ref and m in SAMPLED
+                               else tests.get((m, c.label, k), "-"))
+            lines.append(f"| | {c.label} | " + " | ".join(row) + " |")
     lines += ["", *by_policy_markdown(rows, conditions, configs),
               *table2_markdown(rows, conditions, configs, pairings),
               *table3_markdown(rows, conditions, configs),
               *fidelity_markdown(rows, configs, pairings)]
     return "\n".join(lines).rstrip() + "\n"
+
+
+def reference(conditions: Sequence[Condition]) -> Condition | None:
+    """The condition the others are tested against: ``fixed`` on every robot (its default
+    parameters), the one spelt ``fixed`` first."""
+    found = [c for c in conditions if is_reference(c)]
+    return min(found, key=lambda c: c.spec != "fixed") if found else None
+
+
+def comparisons(of: dict[tuple[str, str], list[dict[str, Any]]],
+                conditions: Sequence[Condition], configs: Sequence[str],
+                ref: Condition | None) -> dict[tuple[str, str, str], str]:
+    """"p 0.041, δ +0.60" for each (metric, condition, configuration) tested against
+    ``ref`` on that configuration, p Holm-corrected over all of them."""
+    if ref is None:
+        return {}
+    found: list[tuple[tuple[str, str, str], stats.Test]] = []
+    for k in configs:
+        base = samples(of[(ref.label, k)])
+        for c in conditions:
+            if c == ref:
+                continue
+            mine = samples(of[(c.label, k)])
+            for m in SAMPLED:
+                test = stats.mann_whitney(mine[m], base[m])
+                if test is not None:
+                    found.append(((m, c.label, k), test))
+    adjusted = stats.holm([t.p for _, t in found])
+    return {key: f"p {stats.format_p(p)}, δ {t.delta:+.2f}"
+            for (key, t), p in zip(found, adjusted, strict=True)}
+
+
+def how_to_read(ref: Condition | None, tests: int) -> str:
+    ci = ("[low, high] is the 95 % confidence interval of the mean over games (BCa "
+          f"bootstrap, {stats.RESAMPLES} resamples, seeded)")
+    if ref is None:
+        return f"How to read: {ci}; no condition runs fixed on every robot, so none is tested."
+    return (f"How to read: {ci}; p is the two-sided Mann-Whitney U test of the condition's "
+            f"games against {ref.label}'s on that configuration, Holm-corrected over the "
+            f"{tests} comparisons of this table (a difference at the 5 % family-wise level "
+            "when p < 0.05), and δ is Cliff's delta (the rank-biserial correlation), from -1 "
+            f"(every game of the condition below every game of {ref.label}) through 0 to +1 "
+            "(every one above).")
 
 
 def _condition_note(c: Condition) -> str:
@@ -158,23 +244,28 @@ def _games(rows: Sequence[dict[str, Any]]) -> str:
 def _paper_vs_ours(columns: Sequence[tuple[paper.PaperCell | None, Sequence[dict[str, Any]]]]
                    ) -> list[list[str]]:
     """Table rows (metric first) for columns of (the paper's cell or None, our games)."""
-    ours = [cell_stats(rows) for _, rows in columns]
+    ours = [(cell_stats(rows), cell_cis(rows)) for _, rows in columns]
     out = []
     for i, m in enumerate(METRICS):
         cells = []
-        for (cell, _), stats in zip(columns, ours, strict=True):
+        for (cell, _), (figures, cis) in zip(columns, ours, strict=True):
             if cell is not None:
                 cells.append((cell.pauses, cell.total_s, cell.average_s)[i]
                              if i < len(PAPER_METRICS) else "-")
-            cells.append(stats[m])
+            cells += [figures[m], cis[m]]
         out.append([m, *cells])
     games = []
     for cell, rows in columns:
         if cell is not None:
             games.append(cell.games)
-        games.append(_games(rows))
+        games += [_games(rows), ""]
     out.append(["games", *games])
     return out
+
+
+def _with_ci(head: Sequence[str]) -> list[str]:
+    """Column heads with a 95 % CI column after each of ours."""
+    return [h for x in head for h in ((x, "95 % CI") if "ours" in x else (x,))]
 
 
 def table2_markdown(rows: Sequence[dict[str, Any]], conditions: Sequence[Condition],
@@ -199,6 +290,7 @@ def table2_markdown(rows: Sequence[dict[str, Any]], conditions: Sequence[Conditi
                      f"{pair.mined.label}, every robot (ours)"]
             columns += [(paper.TABLE2_MINED, _of(rows, r1, on)), (None, _of(rows, pair.mined, on))]
             notes.append(pair.note)
+        head = _with_ci(head)
         lines += [f"## Table 2: {p.label} against the policy mined from that player", "",
                   f"Pooled over the configurations {p.label} played ({', '.join(on) or 'none'}). "
                   "The paper's human player #1 played 5 games; its mined policy ran on one robot "
@@ -225,7 +317,7 @@ def table3_markdown(rows: Sequence[dict[str, Any]], conditions: Sequence[Conditi
         named: list[tuple[str, Condition | None, str | None]] = [
             ("(a) both mined", a, "both mined"), ("(b) one of each", b, "one of each")]
         named += [("both fixed", fixed, None)] if fixed else []
-        head = [f"{k} ({who})" for k in cases for who in ("paper", "ours")]
+        head = _with_ci([f"{k} ({who})" for k in cases for who in ("paper", "ours")])
         lines += [f"## Table 3: the test cases, {a.label} and one of each", "",
                   f"(a) `{a.spec}`; (b) `{b.spec if b else one_of_each_spec(a.mined_file)}`"
                   + ("" if b else " (not run)") + ". The paper does not say how many games "

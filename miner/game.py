@@ -37,6 +37,8 @@ class Click:
     op: str
     issued_by: str
     t_s: float
+    intervention: bool = False  # a correction of the robot's policy (Command.intervention)
+    policy_said: str = ""  # what the policy had decided ("go", "pause"; "": not known)
 
 
 def click_effects(clicks: Iterable[Click]) -> Iterator[tuple[Click, str | None]]:
@@ -75,6 +77,8 @@ class Game:
     clicks: list[Click]
     mode: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=np.int64))
     # (T, R) the robot's mode as swarm.features.MODES index
+    held: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=bool))
+    # (T, R) its policy held it (RobotState.paused_by policy or right_of_way)
     collisions: set[tuple[int, int, int]] = field(default_factory=set)  # (tick, a, b), a < b
     collision_ticks: set[int] = field(default_factory=set)  # collision events naming no pair
     fleet_commands: int = 0
@@ -124,6 +128,7 @@ def _arrays(source: str, ticks: dict[int, float], poses: dict, states: dict) -> 
     shape = (len(seqs), len(robots))
     pos, vel, wp = np.zeros(shape + (2,)), np.zeros(shape + (2,)), np.zeros(shape + (2,))
     have = np.zeros(shape, dtype=bool)
+    held = np.zeros(shape, dtype=bool)
     mode = np.zeros(shape, dtype=np.int64)
     for (s, r), p in poses.items():
         st = states.get((s, r))
@@ -135,10 +140,11 @@ def _arrays(source: str, ticks: dict[int, float], poses: dict, states: dict) -> 
         vel[i, j] = p.vx_mps, p.vy_mps
         wp[i, j] = st.wp_x_m, st.wp_y_m
         mode[i, j] = mode_code(st.mode)
+        held[i, j] = st.mode == "paused" and st.paused_by in ("policy", "right_of_way")
         have[i, j] = True
     return Game(source=source, robots=robots, seq=np.array(seqs, dtype=np.int64),
                 t_s=np.array([ticks[s] for s in seqs]), pos_m=pos, vel_mps=vel, wp_m=wp,
-                have=have, clicks=[], mode=mode)
+                have=have, clicks=[], mode=mode, held=held)
 
 
 def tick_at(t_s: Sequence[float], when: float, exact: bool = False) -> int | None:
@@ -169,7 +175,8 @@ def _place_clicks(game: Game, commands: list[tuple[str, Command]]) -> list[Click
                         cmd.t_s)
             continue
         clicks.append(Click(tick=i, robot=rindex[robot], op=cmd.op, issued_by=cmd.issued_by,
-                            t_s=cmd.t_s))
+                            t_s=cmd.t_s, intervention=cmd.intervention,
+                            policy_said=cmd.policy_said))
     return clicks
 
 

@@ -111,14 +111,16 @@ def operator_dir(name: str) -> str:
 
 def mine_games(games: Sequence[Game], sources: Sequence[Source], out: Path,
                by_operator: bool = False, folds: int = FOLDS,
-               skipped: Sequence[Source] = (), features: str = DEFAULT_SET) -> list[Mined]:
-    """Mine games that hold clicks; ``skipped`` (recordings without) are listed in the report."""
+               skipped: Sequence[Source] = (), features: str = DEFAULT_SET,
+               dagger: bool = False) -> list[Mined]:
+    """Mine games that hold clicks; ``skipped`` (recordings without) are listed in the report
+    (``dagger``: :func:`miner.vectors.training_set`)."""
     groups: list[str | None] = [None]
     if by_operator:
         groups = sorted({op for g in games for op in g.operators})  # type: ignore[assignment]
     mined = []
     for operator in groups:
-        ds = training_set(games, operator, features)
+        ds = training_set(games, operator, features, dagger)
         if len(ds) == 0:
             raise ValueError(f"operator {operator or 'all'}: no usable clicks (all in "
                              "collision states or without poses)")

@@ -32,6 +32,15 @@ and which robot it is about depend on the feature set (:data:`LABELLING`):
 Balancing, as the paper: for every click two no-click vectors are drawn "at
 regular intervals in the log file", spread through the game; no vector comes
 from a collision state (the pair closer than two radii, or a collision event).
+
+Corrections (``clickswarm learn``, HG-DAgger): in a game the robots played under a
+mined policy, the player's clicks are its interventions, labelled with the player's
+action as any click (a pause of a robot the policy let go: an action; a release of a
+robot the policy held: no action, "no pause here"), and so are balanced as clicks. A
+robot its policy held while the player let it stand is the player agreeing with a
+pause, not a "no click" (no-action) state: the no-click vectors come from the states
+where the player did not click the robot and its policy did not hold it. A game played
+under ``none`` has no held states: free play is mined as before.
 """
 
 from __future__ import annotations
@@ -43,7 +52,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from miner.game import COLLISION_RANGE_M, Game, releases
-from swarm.features import DEFAULT_SET, FEATURE_SETS, Body, FeatureSet, feature_set
+from swarm.features import DEFAULT_SET, FEATURE_SETS, Body, FeatureSet, feature_set, mode_code
 
 log = logging.getLogger(__name__)
 
@@ -123,10 +132,17 @@ def pair_vectors(game: Game, fs: FeatureSet = FEATURE_SETS[DEFAULT_SET]
 
 
 def training_set(games: Sequence[Game], operator: str | None = None,
-                 features: str = DEFAULT_SET) -> Dataset:
-    """The balanced training set of ``games`` for one operator's clicks (None: everyone's)."""
+                 features: str = DEFAULT_SET, dagger: bool = False) -> Dataset:
+    """The balanced training set of ``games`` for one operator's clicks (None: everyone's).
+
+    ``dagger``, as ``clickswarm learn`` mines: no-click vectors only from robots that
+    were moving (not from a robot the player, or anyone, held paused: under the hold
+    semantics the player's action there is a pause, not "no action"), and as many as
+    keep the paper's balance of one action to two no-action vectors with the releases
+    counted among the no-action ones (two for each pause, less one for each release:
+    a correction round's many releases would otherwise drown its pauses)."""
     fs = feature_set(features)
-    parts = [_game_rows(g, k, operator, fs) for k, g in enumerate(games)]
+    parts = [_game_rows(g, k, operator, fs, dagger) for k, g in enumerate(games)]
     rows = [r for part in parts for r in part[0]]
     X = np.array([r[0] for r in rows], dtype=np.float64).reshape(-1, len(fs.features))
     return Dataset(
@@ -140,8 +156,8 @@ def training_set(games: Sequence[Game], operator: str | None = None,
         releases=sum(p[3] for p in parts), feature_set=fs.name)
 
 
-def _game_rows(game: Game, k: int, operator: str | None,
-               fs: FeatureSet) -> tuple[list[tuple], int, int, int]:
+def _game_rows(game: Game, k: int, operator: str | None, fs: FeatureSet,
+               dagger: bool = False) -> tuple[list[tuple], int, int, int]:
     X, valid, pairs = pair_vectors(game, fs)
     labelling = LABELLING[fs.name]
     about = X[..., fs.features.index(labelling.about)]
@@ -165,9 +181,15 @@ def _game_rows(game: Game, k: int, operator: str | None,
             released += 1 - label
             picked.append((i, min(near, key=lambda p: about[i, p]), label))
     r_of_pair = np.array([r for r, _ in pairs], dtype=np.int64)
+    if game.held.shape == clicked_any.shape:  # the player let the policy's pause stand
+        clicked_any |= game.held
+    if dagger and game.mode.shape == clicked_any.shape:
+        clicked_any |= game.mode != mode_code("moving")
     free = valid & ~clicked_any[:, r_of_pair] if pairs else valid
     cand = np.flatnonzero(free.ravel())            # (tick, pair) in time order
     n = NO_CLICK_PER_CLICK * clicks
+    if dagger:
+        n = max(0, NO_CLICK_PER_CLICK * (clicks - released) - released)
     if n > len(cand):
         log.warning("%s: only %d no-click vectors for %d clicks", game.source, len(cand), clicks)
         n = len(cand)

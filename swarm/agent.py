@@ -2,8 +2,10 @@
 
 Each tick the world sends the agent its ``robot/<id>/@tick``: the clock, the states
 of the robots it can meet and the right-of-way messages addressed to it
-(:class:`swarm.messages.RobotTick`). The agent applies the operator's commands,
-lets its collision-avoidance policy decide go or pause from those robots, turns
+(:class:`swarm.messages.RobotTick`). The agent applies the operator's commands (a
+pause holds the robot until a resume; a resume also overrides a pause of its policy
+until the policy lets it go by itself), lets its collision-avoidance policy decide go
+or pause from those robots, turns
 that into a drive command for its next waypoint, steps its drive, and publishes
 path (on every replan), right-of-way messages and its state, in that order; the
 state carries the robot's pose (its drive's report) and its reach, and closes its
@@ -37,14 +39,14 @@ from collections import Counter
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache, partial
 from typing import Any
 
 import numpy as np
 
 from swarm import bus, policies, ros2
 from swarm.arena import REACHED_M, GameConfig, load_game
-from swarm.auction import best_bid
+from swarm.auction import Bidder
 from swarm.drive import (
     Drive,
     OdomFrame,
@@ -84,7 +86,7 @@ from swarm.options import (
     opt,
     shared,
 )
-from swarm.planner import NoPath, plan
+from swarm.planner import NoPath, lower_bounds, plan
 from swarm.policies import Decision, Observation
 from swarm.policies.geometry import with_obstacles
 
@@ -210,6 +212,7 @@ class Agent:
         self.inbox: list[RightOfWay] = []
         self.commands: list[Command] = []
         self.operator_paused = False
+        self.released = False  # an operator resume overrides the policy's pause (on_tick)
         self.paused = False
         self.metrics = Metrics()
         self.drops = DropCounter(f"agent {self.id}")
@@ -269,11 +272,11 @@ class Agent:
             self.on_tick(Tick.nth(tick.seq + n, tick.dt_s, tick.mode))
 
     def _on_announce(self, msg: Announce) -> None:
-        for p in msg.points:
-            self.points[p.id] = p
+        announced = {p.id: p for p in msg.points}
+        self.points.update(announced)
         if self.id not in msg.robots:
             return
-        bid = best_bid(self.id, msg.round, self._tour(), msg.points, self._path_cost)
+        bid = self._bidder.bid(msg.round, self._tour(), announced)
         if bid is not None:
             self.out.append((self.keys.auction(f"bid/{self.id}"), bid))
 
@@ -293,6 +296,12 @@ class Agent:
         return [here] + [(self.points[p].x_m, self.points[p].y_m) for p in self.tour
                          if p not in self.visited]
 
+    @cached_property
+    def _bidder(self) -> Bidder:
+        """Its bids, priced by A* (:meth:`_path_cost`), nearest points first."""
+        return Bidder(self.id, self._path_cost,
+                      partial(lower_bounds, self.game.arena, self.game.grid))
+
     @lru_cache(maxsize=4096)  # noqa: B019 - one agent per process, the cache lives with it
     def _path_cost(self, a: tuple[float, float], b: tuple[float, float]) -> float:
         try:
@@ -311,7 +320,11 @@ class Agent:
         self._apply_commands()
         self._update_goal()
         decision = self._decide(dt)
-        go = decision.go and not self.operator_paused and self.goal is not None
+        # an operator resume releases a robot its policy holds until the policy lets it
+        # go by itself: the situation it held the robot for is over
+        self.released = self.released and not decision.go
+        go = (decision.go or self.released) and not self.operator_paused \
+            and self.goal is not None
         failsafe = self.goal is not None and self._failsafe()
         go = go and not failsafe
         if go and decision.avoid and self._rounded(decision.avoid) != self._rounded(self.avoid):
@@ -350,11 +363,12 @@ class Agent:
     def _apply_commands(self) -> None:
         for cmd in self.commands:
             if cmd.op == "pause":
-                self.operator_paused = True
+                self.operator_paused, self.released = True, False
             elif cmd.op == "resume":
-                self.operator_paused = False
+                self.operator_paused, self.released = False, True
             elif cmd.op == "toggle":
                 self.operator_paused = not self.operator_paused
+                self.released = not self.operator_paused
             elif cmd.op == "set_policy" and cmd.policy != self.policy_spec:
                 try:
                     policy = policies.make(cmd.policy)

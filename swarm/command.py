@@ -79,15 +79,17 @@ def policy_spec(spec: str) -> str:
     """``spec`` checked with the policy registry, as ``play --policy`` takes it for one
     robot (ValueError naming what was wrong); a ``mined:FILE`` file as an absolute path,
     since the agent opens it in its own working directory."""
-    if "=" in spec or "," in spec:
+    if policies.is_team(spec) or "," in spec:
         raise ValueError(f"policy {spec!r}: expected one policy spec (none, fixed, ttc, orca, "
-                         "mined:FILE[@toggle]), not a team")
+                         "mined:FILE[@toggle], fixed:range_cm=25), not a team")
     policies.make(spec)
     name, _, argument = spec.partition(":")
     if name != "mined":
         return spec
     path, at, mode = argument.partition("@")
-    return f"mined:{Path(path).absolute()}{at}{mode}"
+    absolute = f"mined:{Path(path).absolute()}{at}{mode}"
+    policies.check_length(absolute)  # what the agent is sent
+    return absolute
 
 
 def request(op: Op, target: str, policy: str = "", issued_by: str = ISSUED_BY) -> Request:
@@ -305,8 +307,8 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("robot", metavar="ROBOT",
                    help=f"a robot id (r1), or {FLEET} for every robot (fleet/cmd)")
     p.add_argument("policy", metavar="POLICY", nargs="?",
-                   help="set-policy: none, fixed, ttc, orca or mined:FILE[@toggle] (as "
-                        "play --policy)")
+                   help="set-policy: none, fixed, ttc, orca or mined:FILE[@toggle], with "
+                        "parameters fixed:range_cm=25 (as play --policy)")
     p.add_argument("--as", dest="issued_by", default=ISSUED_BY, metavar="NAME",
                    help=f"who issues the command (Command.issued_by; default {ISSUED_BY})")
     p.add_argument("--timeout", type=float, default=WAIT_S, metavar="S",

@@ -82,7 +82,8 @@ def test_tables_hold_the_means_of_the_games(experiment):
             if statistics.fmean(pauses) > 0:
                 ratio = statistics.fmean(totals) / statistics.fmean(pauses)
                 assert f"{ratio:.2f}" in tables
-    assert "| metric | condition | intersect | close |" in tables
+    assert ("| metric | condition | intersect | 95 % CI | vs all-fixed: p (Holm), δ | close | "
+            "95 % CI | vs all-fixed: p (Holm), δ |") in tables
     assert "**number of pauses**" in tables and "**total pause time (s)**" in tables
 
 

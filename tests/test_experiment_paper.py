@@ -217,9 +217,10 @@ def test_scripted_player_plays_with_robots_on_none(scripted):
 def test_tables_hold_table_2_table_3_and_fidelity(scripted):
     tables = (scripted / "tables.md").read_text()
     assert "## Table 2: player-ranger against the policy mined from that player" in tables
-    assert ("| metric | human player #1 (paper) | player-ranger (ours) | mined policy, one "
-            "robot (paper) | r1-mined (ours) | all-mined, every robot (ours) |") in tables
-    assert "| games | 5 | 1 | 15 | 1 | 1 |" in tables
+    assert ("| metric | human player #1 (paper) | player-ranger (ours) | 95 % CI | mined "
+            "policy, one robot (paper) | r1-mined (ours) | 95 % CI | all-mined, every robot "
+            "(ours) | 95 % CI |") in tables
+    assert "| games | 5 | 1 |  | 15 | 1 |  | 1 |  |" in tables
     assert "does not name its player; taken as mined from scripted:ranger" in tables
     assert "## Table 3: the test cases, all-mined and one of each" in tables
     assert "| | (a) both mined | 13.00 (10.40) |" in tables

@@ -3,6 +3,7 @@ range policy over the bus, run-time swap, no deadlock."""
 
 from __future__ import annotations
 
+import inspect
 import json
 import math
 import threading
@@ -159,6 +160,55 @@ def test_mined_pair_arbitration_the_robot_whose_stop_leaves_the_wider_gap_waits(
     assert [r2.decide(observation(k * 0.1, sees_r1, **as_r2)).go for k in range(3)] == [True] * 3
 
 
+@pytest.mark.parametrize("entry", [e for e in policies.entries() if e.params],
+                         ids=lambda e: e.name)
+def test_parameters_default_to_the_constants(entry):
+    """A parameter's default is the factory's and the module's constant: the spec that spells
+    it out makes the policy the bare name makes (so games without parameters are unchanged)."""
+    plain = policies.make(entry.name)
+    for name, param in entry.params.items():
+        assert inspect.signature(entry.factory).parameters[name].default == param.default
+        assert param.lo <= param.default <= param.hi and param.unit
+        assert vars(policies.make(f"{entry.name}:{name}={param.default:g}")) == vars(plain)
+
+
+def test_a_parameter_reaches_the_policy():
+    from swarm.policies import fixed, orca, ttc
+
+    assert (policies.make("fixed").range_m, fixed.RANGE_M) == (0.35, 0.35)
+    near = policies.make("fixed:range_cm=25")
+    assert near.range_m == 0.25 and near.reach_m == pytest.approx(0.27)
+    assert policies.make("ttc:horizon_s=2").horizon_s == 2.0 and ttc.HORIZON_S == 4.0
+    assert policies.make("orca:time_horizon_s=1").time_horizon_s == 1.0
+    assert orca.TIME_HORIZON_S == 3.0
+    # a robot 30 cm ahead: inside the paper's 35 cm, outside 25 cm
+    assert not policies.make("fixed").decide(observation(0.0, oncoming(1.3))).go
+    assert near.decide(observation(0.0, oncoming(1.3))).go
+    assert policies.parse_team("r1=fixed:range_cm=25,r2=ttc", ["r1", "r2", "r3"]) == {
+        "r1": "fixed:range_cm=25", "r2": "ttc", "r3": "none"}
+    assert [policies.is_team(s) for s in ("fixed:range_cm=25", "mined:a=b.json", "r1=ttc")] \
+        == [False, False, True]
+
+
+@pytest.mark.parametrize("spec, says", [
+    ("fixed:range_cm=200", "policy 'fixed:range_cm=200': range_cm=200 cm is out of bounds; "
+     "expected 12 to 150 cm"),
+    ("fixed:range", "policy 'fixed:range': fixed takes no argument; its parameters: "
+     "fixed:PARAM=VALUE[:...], PARAM one of range_cm (cm, 12 to 150, default 35)"),
+    ("ttc:range_cm=20", "policy 'ttc:range_cm=20': ttc has no parameter 'range_cm'; expected "
+     "one of horizon_s (s, 0.5 to 30, default 4)"),
+    ("orca:time_horizon_s=inf", "time_horizon_s=inf s is out of bounds; expected 0.5 to 30 s"),
+    ("ttc:horizon_s=2:horizon_s=3", "horizon_s given twice"),
+    ("none:x=1", "policy 'none:x=1': none takes no argument"),
+    ("mined:" + "p" * 260, "266 characters; a policy spec travels on the bus, which carries "
+     f"at most {messages.NAME_MAX_CHARS}"),
+])
+def test_a_bad_parameter_says_what_was_wrong(spec, says):
+    with pytest.raises(ValueError) as err:
+        policies.make(spec)
+    assert str(err.value).endswith(says)
+
+
 def test_unknown_policy_names_the_choices():
     with pytest.raises(ValueError, match="expected one of fixed, mined:FILE, none, orca, ttc"):
         policies.make("rvo")
@@ -258,6 +308,9 @@ def test_fixed_meeting_on_the_bus_lower_cost_moves_first(router):
     assert yields and yields[0].robot == loser.robot
 
 
+SWAPPED = "fixed:range_cm=30"  # a spec with a parameter, as cmd set-policy sends it
+
+
 def test_set_policy_command_swaps_next_tick(router):
     keys = bus.Keys()
     with bus.open_session(bus.BusOptions(connect=(router,))) as session:
@@ -270,7 +323,7 @@ def test_set_policy_command_swaps_next_tick(router):
                 states = listen.of(messages.RobotState)
                 if states and states[-1].seq >= 30:
                     session.put(keys.robot("r1", "cmd"), messages.encode(messages.Command(
-                        op="set_policy", policy="fixed", issued_by="test", t_s=0.0,
+                        op="set_policy", policy=SWAPPED, issued_by="test", t_s=0.0,
                         robot="r1")))
                     swapped["seq"] = states[-1].seq
                     return
@@ -286,9 +339,9 @@ def test_set_policy_command_swaps_next_tick(router):
     states = listen.of(messages.RobotState)
     before = [m.policy for m in states if m.seq <= swapped["seq"]]
     assert set(before) == {"none"}
-    changed = next(m for m in states if m.policy == "fixed")
+    changed = next(m for m in states if m.policy == SWAPPED)
     assert changed.seq <= swapped["seq"] + 2, "the swap takes effect from the next tick"
-    assert all(m.policy == "fixed" for m in states if m.seq >= changed.seq)
+    assert all(m.policy == SWAPPED for m in states if m.seq >= changed.seq)
     events = [e for e in listen.of(messages.Event) if e.kind == "policy_changed"]
-    assert events and events[0].detail["to"] == "fixed" and events[0].robots == ["r1"]
-    assert s["robots"]["r1"]["policy"] == "fixed"
+    assert events and events[0].detail["to"] == SWAPPED and events[0].robots == ["r1"]
+    assert s["robots"]["r1"]["policy"] == SWAPPED

@@ -46,6 +46,10 @@ def run(args: argparse.Namespace) -> int:
                              robots=[r.id for r in game.robots])
     if not 0 < args.port < 65536:
         raise ValueError(f"--port {args.port}: expected 1-65535")
+    if args.mined:  # the file, as a spec the console's Command.policy can carry (m key)
+        from swarm import policies
+
+        policies.make(f"mined:{args.mined}")
     from swarm_operator import web
 
     return web.main(options, host=args.host, port=args.port, config=args.config,

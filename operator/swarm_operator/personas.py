@@ -24,6 +24,14 @@ velocity they see:
   robot's next waypoint (``wp_x_m, wp_y_m`` in RobotState) at top speed, with a
   longer horizon and no range gate.
 
+Corrections (``clickswarm learn``, DAgger). When the robots run a policy, the persona
+corrects it as it watches: a robot the policy lets go that it would pause, it pauses;
+a robot the policy holds (``RobotState.paused_by == "policy"``) that it would let go
+(its own resume test: the danger it sees is past), it releases with a resume, which
+overrides the policy (:mod:`swarm.agent`). Each command says what the policy had
+decided in the view the persona clicked from (``Command.policy_said``) and whether it
+went against it (``Command.intervention``); under ``none`` every pause is one.
+
 Everything here is pure: :meth:`ScriptedPlayer.step` takes what a tick shows
 and returns the Commands to send, so it is tested without a bus.
 """
@@ -115,12 +123,16 @@ def approach(a: Neighbour, b: Neighbour, horizon_s: float, *, a_goes: bool | Non
     return closest_approach(a.x_m - b.x_m, a.y_m - b.y_m, avx - bvx, avy - bvy, horizon_s)
 
 
+HELD_BY_POLICY = ("policy", "right_of_way")  # paused_by of a robot its policy holds
+
+
 @dataclass
 class _Pending:
     due_t_s: float
     view_t_s: float
     op: Literal["pause", "resume"]
     robot: str
+    policy_said: Literal["", "go", "pause"] = ""
 
 
 @dataclass
@@ -132,8 +144,11 @@ class ScriptedPlayer:
     issued_by: str = ""
     rng: np.random.Generator = field(init=False, repr=False)
     paused: dict[str, float] = field(default_factory=dict)  # robot -> t_s we paused it
+    held: dict[str, float] = field(default_factory=dict)  # robot -> t_s its policy held it
+    released: dict[str, float] = field(default_factory=dict)  # robot -> t_s we released it
     pending: _Pending | None = None
     sent: int = 0
+    interventions: int = 0
 
     def __post_init__(self) -> None:
         self.rng = np.random.default_rng(self.seed)
@@ -152,6 +167,8 @@ class ScriptedPlayer:
             paused_by = state.paused_by if state is not None else ""
             if mode == "moving" and rid in self.paused:  # its pause is on its way
                 mode, paused_by = "paused", "operator"
+            elif mode == "paused" and rid in self.released:  # its release is on its way
+                mode, paused_by = "moving", ""
             wp = (state.wp_x_m, state.wp_y_m) if state is not None else None
             if mode != "moving":
                 vx = vy = 0.0
@@ -170,6 +187,7 @@ class ScriptedPlayer:
             if st is not None and (st.mode in ("done", "lost")
                                    or (st.mode == "moving" and st.t_s > since + 1.0)):
                 del self.paused[rid]  # finished, or someone else resumed it
+        self._track_policy(states)
         out = []
         if self.pending is not None and t_s + 1e-9 >= self.pending.due_t_s:
             out.append(self._issue(self.pending, t_s))
@@ -179,20 +197,39 @@ class ScriptedPlayer:
             action = self._decide(self.perceive(poses, states), t_s)
             if action is not None:
                 op, robot = action
-                self.pending = _Pending(t_s + self.persona.reaction_s, view_t_s, op, robot)
+                self.pending = _Pending(t_s + self.persona.reaction_s, view_t_s, op, robot,
+                                        policy_said(states.get(robot)))
                 if self.persona.reaction_s <= 0.0:
                     out.append(self._issue(self.pending, t_s))
                     self.pending = None
         return out
 
+    def _track_policy(self, states: dict[str, RobotState]) -> None:
+        """Which robots their policy holds now (and since when), and which of our
+        releases have taken effect (the robot moved, or a second has passed)."""
+        for rid, st in states.items():
+            if st.mode == "paused" and st.paused_by in HELD_BY_POLICY:
+                self.held.setdefault(rid, st.t_s)
+            else:
+                self.held.pop(rid, None)
+        for rid, since in list(self.released.items()):
+            now = states.get(rid)
+            if now is None or now.mode != "paused" or now.t_s > since + 1.0:
+                del self.released[rid]
+
     def _issue(self, action: _Pending, t_s: float) -> Command:
         if action.op == "pause":
             self.paused[action.robot] = t_s
         else:
+            if action.robot not in self.paused:  # a robot its policy holds
+                self.released[action.robot] = t_s
             self.paused.pop(action.robot, None)
+        intervention = (action.op, action.policy_said) in (("pause", "go"), ("resume", "pause"))
         self.sent += 1
+        self.interventions += intervention
         return Command(op=action.op, issued_by=self.issued_by, t_s=t_s, robot=action.robot,
-                       view_t_s=action.view_t_s)
+                       view_t_s=action.view_t_s, intervention=intervention,
+                       policy_said=action.policy_said)
 
     def _decide(self, seen: list[Neighbour],
                 t_s: float) -> tuple[Literal["pause", "resume"], str] | None:
@@ -234,9 +271,13 @@ class ScriptedPlayer:
         p = self.persona
         by_id = {s.robot: s for s in seen}
         fallback: tuple[float, str] | None = None
-        for rid in sorted(self.paused, key=lambda r: (self.paused[r], r)):
+        # ours first, then those their policy holds (not those we released already)
+        since = {**{r: t for r, t in self.held.items() if r not in self.released},
+                 **self.paused}
+        for rid in sorted(self.paused, key=lambda r: (self.paused[r], r)) + sorted(
+                (r for r in since if r not in self.paused), key=lambda r: (since[r], r)):
             me = by_id.get(rid)
-            if me is None:
+            if me is None or (rid not in self.paused and me.mode != "paused"):
                 continue
             others = [o for o in seen if o.robot != rid and self._watched(me, o)]
             approaches = [approach(me, o, p.horizon_s, a_goes=True) for o in others]
@@ -245,10 +286,23 @@ class ScriptedPlayer:
             if gap > p.clear_m or opening:
                 return rid
             stuck = all(stopped(o) for o in others)
-            if stuck and t_s - self.paused[rid] > p.patience_s and (
+            if stuck and t_s - since[rid] > p.patience_s and (
                     fallback is None or gap > fallback[0]):
                 fallback = (gap, rid)
         return fallback[1] if fallback is not None else None
+
+
+def policy_said(state: RobotState | None) -> Literal["", "go", "pause"]:
+    """What the robot's policy had decided, as its state shows: ``pause`` while it holds
+    the robot, ``go`` while the robot moves (and always under ``none``); "" when an
+    operator's pause hides it."""
+    if state is None:
+        return ""
+    if state.mode == "paused" and state.paused_by in HELD_BY_POLICY:
+        return "pause"
+    if state.policy == "none" or state.mode == "moving":
+        return "go"
+    return ""
 
 
 def _heading(x: float, y: float, wp: tuple[float, float] | None) -> tuple[float, float]:

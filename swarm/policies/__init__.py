@@ -6,10 +6,17 @@ that modulates velocity (``orca``) also steers, with ``Decision.velocity``, whic
 the agent's controller follows instead of heading straight to the waypoint.
 Policies are found by spec in one registry: ``none``, ``fixed``, ``ttc``,
 ``orca`` and ``mined:FILE``. A new policy is one new file: a module of this package
-that declares ``POLICY``, an :class:`Entry` (its name, factory, console key and one line
-of help), is found by discovery (:func:`registry`); a lab's own package adds one through
-an entry point of group ``clickswarm.policies`` naming its ``Entry``. The console's key
-map and its help come from the registry too.
+that declares ``POLICY``, an :class:`Entry` (its name, factory, console key, one line
+of help and its parameters), is found by discovery (:func:`registry`); a lab's own
+package adds one through an entry point of group ``clickswarm.policies`` naming its
+``Entry``. The console's key map and its help come from the registry too.
+
+A policy's parameters (:class:`Param`: default, unit, bounds) are set in its spec,
+``NAME:PARAM=VALUE[:PARAM=VALUE...]`` (``fixed:range_cm=25``, ``ttc:horizon_s=2``), and
+reach its factory as keywords, every one of them (a parameter the spec leaves out at
+its default, which is the module's constant: ``fixed`` is ``fixed:range_cm=35``). A spec
+travels on the bus (``Command.policy``, ``RobotState.policy``), so it is at most
+``MAX_SPEC_CHARS`` long.
 Operator override and fail-safe wrap a policy in the agent instead of editing it.
 
 Each policy says how far it looks (``reach_m``: no robot farther than that from
@@ -25,17 +32,20 @@ import math
 import pkgutil
 import re
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cache
 from importlib.metadata import entry_points
 from typing import Protocol
 
 from swarm.arena import Arena, Grid
-from swarm.messages import PausedBy, RightOfWay
+from swarm.messages import NAME_MAX_CHARS, PausedBy, RightOfWay
 from swarm.neighbour import Neighbour
 
 ENTRY_POINTS = "clickswarm.policies"  # a lab's own policies: NAME = "package.module:ENTRY"
 CONSOLE_KEY = re.compile(r"^[a-z]$")  # a console key: one lower-case letter (shift: every robot)
+PARAM_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
+PARAM_SEP = ":"  # between a spec's parameters: fixed:range_cm=25:...
+MAX_SPEC_CHARS = NAME_MAX_CHARS  # what Command.policy and RobotState.policy carry
 
 
 @dataclass(frozen=True)
@@ -94,14 +104,46 @@ class Policy(Protocol):
 
 
 @dataclass(frozen=True)
+class Param:
+    """A number a policy's spec may set (``fixed:range_cm=25``), in ``unit``, within
+    [``lo``, ``hi``]; ``default`` is the module's constant, what a spec without it gets."""
+
+    default: float
+    unit: str
+    lo: float
+    hi: float
+
+    def describe(self, name: str) -> str:
+        return f"{name} ({self.unit}, {self.lo:g} to {self.hi:g}, default {self.default:g})"
+
+    def value(self, spec: str, name: str, text: str) -> float:
+        """``text`` as this parameter's value; ValueError names the spec and the bounds."""
+        try:
+            value = float(text)
+        except ValueError:
+            raise ValueError(f"policy {spec!r}: {name}={text!r} is not a number; expected "
+                             f"{self.describe(name)}") from None
+        if not (math.isfinite(value) and self.lo <= value <= self.hi):
+            raise ValueError(f"policy {spec!r}: {name}={text} {self.unit} is out of bounds; "
+                             f"expected {self.lo:g} to {self.hi:g} {self.unit}")
+        return value
+
+
+@dataclass(frozen=True)
 class Entry:
     """A policy as the registry knows it; a policy module declares one as ``POLICY``."""
 
     name: str  # the spec's head: ``fixed``, ``mined`` of ``mined:FILE``
-    factory: Callable[[str], Policy]  # the spec's argument (``FILE``; "" when none) -> policy
+    # the spec's argument (``FILE``; "" when none) -> policy; with ``params``, each of them
+    # as a keyword too: factory(argument, range_cm=35.0)
+    factory: Callable[..., Policy]
     key: str  # the console key that sets it
     help: str  # one line, for the console's "how to play"
     takes_argument: bool = False  # the spec is NAME:ARGUMENT
+    params: Mapping[str, Param] = field(default_factory=dict)  # NAME:PARAM=VALUE[:...]
+
+    def describe_params(self) -> str:
+        return ", ".join(p.describe(n) for n, p in self.params.items())
 
 
 @cache
@@ -136,6 +178,13 @@ def _check(where: str, entry: object, known: Iterable[tuple[str, Entry]]) -> Non
     if not CONSOLE_KEY.match(entry.key):
         raise ValueError(f"policy {where}: console key {entry.key!r}; expected one "
                          "lower-case letter")
+    if entry.takes_argument and entry.params:
+        raise ValueError(f"policy {where}: takes an argument and parameters; expected one "
+                         "or the other")
+    for name in entry.params:
+        if not PARAM_NAME.match(name):
+            raise ValueError(f"policy {where}: parameter {name!r}; expected a lower-case "
+                             "name with its unit, e.g. range_cm")
     for other_where, other in known:
         if entry.name == other.name or entry.key == other.key:
             raise ValueError(f"policy {where}: name {entry.name!r}, key {entry.key!r}; "
@@ -151,23 +200,63 @@ def names() -> list[str]:
     return list(registry())
 
 
-def make(spec: str) -> Policy:
-    """A policy from its spec: ``none``, ``fixed``, ``ttc``, ``orca``, ``mined:FILE``."""
-    name, _, argument = spec.partition(":")
+def check_length(spec: str) -> None:
+    """A spec the bus can carry (``Command.policy``, ``RobotState.policy``)."""
+    if len(spec) > MAX_SPEC_CHARS:
+        raise ValueError(f"policy {spec[:40]}...: {len(spec)} characters; a policy spec "
+                         f"travels on the bus, which carries at most {MAX_SPEC_CHARS}")
+
+
+def parse_spec(spec: str) -> tuple[Entry, str, dict[str, float]]:
+    """A spec's entry, argument ("" when none) and the parameters it sets; ValueError says
+    what was wrong."""
+    check_length(spec)
+    name, _, rest = spec.partition(":")
     entry = registry().get(name)
     if entry is None:
         known = [e.name + (":FILE" if e.takes_argument else "") for e in entries()]
         raise ValueError(f"policy {spec!r}: unknown; expected one of {', '.join(known)}")
-    if entry.takes_argument and not argument:
-        raise ValueError(f"policy {spec!r}: expected {name}:FILE")
-    if not entry.takes_argument and argument:
-        raise ValueError(f"policy {spec!r}: {name} takes no argument")
-    return entry.factory(argument)
+    if entry.takes_argument:
+        if not rest:
+            raise ValueError(f"policy {spec!r}: expected {name}:FILE")
+        return entry, rest, {}
+    values: dict[str, float] = {}
+    for item in rest.split(PARAM_SEP) if rest else []:
+        key, eq, text = item.partition("=")
+        if not entry.params or not eq:
+            raise ValueError(f"policy {spec!r}: {name} takes no argument" + (
+                f"; its parameters: {name}:PARAM=VALUE[{PARAM_SEP}...], PARAM one of "
+                f"{entry.describe_params()}" if entry.params else ""))
+        param = entry.params.get(key)
+        if param is None:
+            raise ValueError(f"policy {spec!r}: {name} has no parameter {key!r}; expected "
+                             f"one of {entry.describe_params()}")
+        if key in values:
+            raise ValueError(f"policy {spec!r}: {key} given twice")
+        values[key] = param.value(spec, key, text)
+    return entry, "", values
+
+
+def make(spec: str) -> Policy:
+    """A policy from its spec: ``none``, ``fixed``, ``ttc``, ``orca``, ``mined:FILE``, with
+    parameters ``fixed:range_cm=25``; the factory gets every parameter the entry declares
+    (the spec's value, else the default)."""
+    entry, argument, values = parse_spec(spec)
+    if not entry.params:
+        return entry.factory(argument)
+    return entry.factory(argument, **{k: values.get(k, p.default)
+                                      for k, p in entry.params.items()})
+
+
+def is_team(spec: str) -> bool:
+    """``r1=fixed,r2=ttc`` is a team; ``fixed:range_cm=25`` (an ``=`` after the name's
+    ``:``) and ``mined:FILE`` are one policy."""
+    return "=" in spec.partition(":")[0]
 
 
 def parse_team(spec: str, robots: list[str]) -> dict[str, str]:
     """``fixed`` for all, or ``r1=fixed,r2=ttc`` (others ``none``); specs are checked."""
-    if "=" not in spec:
+    if not is_team(spec):
         make(spec)
         return dict.fromkeys(robots, spec)
     team = dict.fromkeys(robots, "none")

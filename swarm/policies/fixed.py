@@ -6,7 +6,8 @@ distance that each has remaining to travel [...] The robot with the least path
 alteration cost is given right-of-way and resumes its motion. The other robot
 waits until the first robot has moved beyond the fixed threshold distance."
 
-Each meeting is a pair. On entering 35 cm of an active robot, a robot stops and
+Each meeting is a pair. On entering 35 cm (parameter ``range_cm``, the paper's 35 by
+default: ``fixed:range_cm=25``) of an active robot, a robot stops and
 sends a ``claim`` RightOfWay with its remaining distance and its alteration cost
 (footnote 3: the extra distance to go around the other robot). Once both claims
 are known, the lower key ``(alteration cost, remaining distance, robot id)``
@@ -25,10 +26,11 @@ from dataclasses import dataclass
 
 from swarm.auction import robot_order
 from swarm.messages import RightOfWay
-from swarm.policies import Decision, Entry, Observation
+from swarm.policies import Decision, Entry, Observation, Param
 from swarm.policies.geometry import alteration_cost
 
 RANGE_M = 0.35
+RANGE_CM = 35.0  # RANGE_M in the spec's unit; 35 / 100 is the double 0.35
 HYSTERESIS_M = 0.02  # a meeting ends beyond RANGE_M + this, so pose noise cannot flicker it
 REPLY_TIMEOUT_S = 0.5
 STILL_S = 3.0
@@ -110,5 +112,11 @@ class FixedRange:
         return Decision(go, "right_of_way", tuple(send), tuple(avoid) if go else ())
 
 
-POLICY = Entry("fixed", lambda _arg: FixedRange(), key="f",
-               help="the paper's fixed-range right-of-way policy (35 cm)")
+def factory(_argument: str, *, range_cm: float = RANGE_CM) -> FixedRange:
+    return FixedRange(range_cm / 100)
+
+
+# from bodies touching (12 cm between centres, 2 * ROBOT_RADIUS_M) to 1.5 m
+POLICY = Entry("fixed", factory, key="f",
+               help="the paper's fixed-range right-of-way policy (35 cm)",
+               params={"range_cm": Param(RANGE_CM, "cm", 12.0, 150.0)})

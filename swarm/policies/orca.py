@@ -7,7 +7,8 @@ Each robot, every tick, gives the velocity obstacle of every neighbour within
 ``NEIGHBOUR_M`` a half-plane of permitted velocities (taking half of the change
 that avoids it, trusting the other to take the other half) and picks the
 permitted velocity closest to its preferred one: toward its next waypoint at top
-speed.
+speed. How far ahead it looks for other robots is ``TIME_HORIZON_S`` (parameter
+``time_horizon_s``, 3 s by default: ``orca:time_horizon_s=1``).
 
 Decentralized: there is no shared simulator. Each agent runs RVO2 (``pyrvo``)
 over what it knows from the bus: this robot (its pose and velocity) and its
@@ -52,7 +53,7 @@ import pyrvo
 from swarm.arena import TOP_SPEED_MPS, Arena, Wall
 from swarm.neighbour import Neighbour
 from swarm.planner import NoPath, line_of_sight, plan
-from swarm.policies import GO, Decision, Entry, Observation
+from swarm.policies import GO, Decision, Entry, Observation, Param
 from swarm.policies.geometry import KEEP_OUT_M
 
 RADIUS_M = KEEP_OUT_M / 2  # robot radius 6 cm + 2 cm margin
@@ -94,7 +95,8 @@ class Orca:
     name = "orca"
     reach_m = NEIGHBOUR_M  # its neighbours, and (within 2 * KEEP_OUT_M) the parked in the way
 
-    def __init__(self) -> None:
+    def __init__(self, time_horizon_s: float = TIME_HORIZON_S) -> None:
+        self.time_horizon_s = time_horizon_s
         self.reset()
 
     def reset(self, *, seed: int | None = None) -> None:
@@ -149,13 +151,12 @@ class Orca:
             return Decision(True, avoid=avoid)
         return Decision(True, avoid=avoid, velocity=(float(velocity[0]), float(velocity[1])))
 
-    @staticmethod
-    def _place(sim: pyrvo.RVOSimulator, k: int, position: tuple[float, float],
+    def _place(self, sim: pyrvo.RVOSimulator, k: int, position: tuple[float, float],
                velocity: tuple[float, float], preferred: tuple[float, float]) -> None:
         """Agent ``k`` of the simulator (added on first need) at this pose and velocity."""
         while sim.get_num_agents() <= k:
             sim.add_agent(_parked(sim.get_num_agents()), NEIGHBOUR_M, MAX_NEIGHBOURS,
-                          TIME_HORIZON_S, TIME_HORIZON_OBST_S, RADIUS_M, TOP_SPEED_MPS)
+                          self.time_horizon_s, TIME_HORIZON_OBST_S, RADIUS_M, TOP_SPEED_MPS)
         sim.set_agent_position(k, position)
         sim.set_agent_velocity(k, velocity)
         sim.set_agent_pref_velocity(k, preferred)
@@ -168,5 +169,10 @@ class Orca:
         return (n.x_m - obs.x_m) * preferred[0] + (n.y_m - obs.y_m) * preferred[1] > 0
 
 
-POLICY = Entry("orca", lambda _arg: Orca(), key="o",
-               help="ORCA (RVO2) over the neighbours known from the bus; steers a velocity")
+def factory(_argument: str, *, time_horizon_s: float = TIME_HORIZON_S) -> Orca:
+    return Orca(time_horizon_s)
+
+
+POLICY = Entry("orca", factory, key="o",
+               help="ORCA (RVO2) over the neighbours known from the bus; steers a velocity",
+               params={"time_horizon_s": Param(TIME_HORIZON_S, "s", 0.5, 30.0)})

@@ -4,7 +4,8 @@ The comparison the paper names as future work (section 5): instead of a fixed
 range, each robot predicts, for every active neighbour, the closest approach
 of the two robots if both go on toward their next waypoints at top speed
 (velocity-obstacle style, cf. van den Berg et al., ORCA, 2011). If they would
-come closer than ``KEEP_OUT_M`` within the horizon, the robot that would reach
+come closer than ``KEEP_OUT_M`` within the horizon (parameter ``horizon_s``, 4 s by
+default: ``ttc:horizon_s=2``), the robot that would reach
 the crossing of the two paths second pauses; on a head-on or follow-on course
 the one behind (or, head on, the higher id) pauses and the other plans around
 it. A neighbour standing still in the way is waited for.
@@ -18,7 +19,7 @@ from swarm.approach import closest_approach
 from swarm.arena import TOP_SPEED_MPS
 from swarm.auction import robot_order
 from swarm.neighbour import Neighbour
-from swarm.policies import GO, Decision, Entry, Observation
+from swarm.policies import GO, Decision, Entry, Observation, Param
 from swarm.policies.geometry import KEEP_OUT_M
 
 HORIZON_S = 4.0
@@ -94,5 +95,10 @@ class TimeToCollision:
         return Decision(True, avoid=tuple(avoid))
 
 
-POLICY = Entry("ttc", lambda _arg: TimeToCollision(), key="t",
-               help="pause the robot that would reach a predicted closest approach second")
+def factory(_argument: str, *, horizon_s: float = HORIZON_S) -> TimeToCollision:
+    return TimeToCollision(horizon_s)
+
+
+POLICY = Entry("ttc", factory, key="t",
+               help="pause the robot that would reach a predicted closest approach second",
+               params={"horizon_s": Param(HORIZON_S, "s", 0.5, 30.0)})

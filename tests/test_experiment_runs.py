@@ -1,0 +1,252 @@
+"""How ``clickswarm experiment`` plays its games: sequentially, ``--jobs 2`` and on a Dask
+cluster the same games; a run killed halfway and resumed gives the tables of a run in
+one go; a changed policy file is played again; a failed game is reported and played
+again on --resume; parameters as conditions; bad input one line."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+from conftest import GOLDEN
+from test_experiment_paper import one_split_policy
+
+from deploy import runner
+from deploy.conditions import parse_conditions
+from deploy.experiment import Run, run_experiment
+from deploy.store import GAMES_JSONL
+from swarm.launch import comparable
+
+CONFIG = "intersect"
+SEED_BASE = 6  # seeds 6 and 7; 7 is the seed of the golden games (test_games_unchanged)
+
+
+def run_cli(*args: str, timeout: float = 300.0, env: dict | None = None
+            ) -> subprocess.CompletedProcess:
+    env = dict(os.environ if env is None else env, PYTHONUNBUFFERED="1")
+    return subprocess.run([sys.executable, "-m", "swarm.cli", *args], env=env,
+                          capture_output=True, text=True, timeout=timeout, check=False)
+
+
+def same_game(summary: dict) -> dict:
+    """What the game was: comparable()'s, without how many messages the recorder caught
+    (it depends on when the recorder joined and left, not on the game)."""
+    s = comparable(summary)
+    s.pop("recorder", None)
+    return s
+
+
+def games_of(out: Path) -> dict[tuple[str, str, int], dict]:
+    return {(d["condition"], d["config"], d["seed"]): same_game(d["summary"])
+            for d in json.loads((out / "games.json").read_text())}
+
+
+def experiment(out: Path, *flags: str, policies: str = "fixed;ttc", games: int = 2,
+               timeout: float = 300.0) -> subprocess.CompletedProcess:
+    done = run_cli("experiment", "--policies", policies, "--configs", CONFIG, "--games",
+                   str(games), "--seed-base", str(SEED_BASE), "--no-record", "--out", str(out),
+                   *flags, timeout=timeout)
+    assert done.returncode == 0, done.stderr
+    return done
+
+
+@pytest.fixture(scope="module")
+def sequential(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("sequential")
+    experiment(out)
+    return out
+
+
+def test_jobs_and_dask_play_the_games_sequential_play(sequential, tmp_path):
+    from distributed import LocalCluster
+
+    jobs = experiment(tmp_path / "jobs", "--jobs", "2")
+    assert "(4 played, 0 kept from games.jsonl, 0 failed)" in jobs.stderr
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                      dashboard_address=None) as cluster:
+        experiment(tmp_path / "dask", "--dask", cluster.scheduler_address)
+    want = games_of(sequential)
+    assert set(want) == {(c, CONFIG, s) for c in ("all-fixed", "ttc") for s in (6, 7)}
+    for where in ("jobs", "dask"):
+        got = games_of(tmp_path / where)
+        assert got == want, f"{where}: {differences(got, want)}"
+        assert (tmp_path / where / "tables.md").read_text() == \
+            (sequential / "tables.md").read_text()
+        # the first seed's game is recorded, for the trajectories, wherever it was played
+        assert (tmp_path / where / "rrd" / "all-fixed_intersect_6.rrd").stat().st_size > 0
+    for condition, policy in (("all-fixed", "fixed"), ("ttc", "ttc")):
+        golden = json.loads((GOLDEN / "games" / f"{CONFIG}-{policy}.json").read_text())
+        assert want[(condition, CONFIG, 7)] == golden  # its own bus session: the same game
+
+
+def differences(got: dict, want: dict, at: str = "") -> dict[str, tuple]:
+    """Where two nested dicts differ, path -> (got, wanted): what a failure shows (a lockstep
+    game only differs if a robot was lost, e.g. stalled BARRIER_TIMEOUT_S on a loaded host)."""
+    out: dict[str, tuple] = {}
+    for k in got.keys() | want.keys():
+        a, b = got.get(k), want.get(k)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out.update(differences(a, b, f"{at}{k}."))
+        elif a != b:
+            out[f"{at}{k}"] = (a, b)
+    return out
+
+
+def records(out: Path) -> list[dict]:
+    return [json.loads(line) for line in (out / GAMES_JSONL).read_text().splitlines()]
+
+
+def wait_for_records(out: Path, n: int, proc: subprocess.Popen, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        path = out / GAMES_JSONL
+        if path.exists() and path.read_bytes().count(b"\n") >= n:
+            return
+        assert proc.poll() is None, "the experiment ended before it was killed"
+        time.sleep(0.1)
+    raise TimeoutError(f"no {n} game(s) in {path} within {timeout_s} s")
+
+
+def test_a_killed_run_resumed_gives_the_tables_of_a_run_in_one_go(sequential, tmp_path):
+    out = tmp_path / "killed"
+    argv = [sys.executable, "-m", "swarm.cli", "experiment", "--policies", "fixed;ttc",
+            "--configs", CONFIG, "--games", "2", "--seed-base", str(SEED_BASE),
+            "--no-record", "--out", str(out)]
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    try:
+        wait_for_records(out, 1, proc, 180.0)
+    finally:  # the whole run, its games' processes too, at once
+        group = [p for p in psutil.process_iter() if _group(p.pid) == proc.pid]
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(10)
+        psutil.wait_procs(group, timeout=10)
+    assert not [p for p in group if p.is_running() and p.status() != psutil.STATUS_ZOMBIE]
+    finished = records(out)
+    assert 1 <= len(finished) < 4
+    with (out / GAMES_JSONL).open("a") as f:  # as if it was killed while writing a record
+        f.write('{"condition": "ttc", "config": "inters')
+    done = experiment(out, "--resume")
+    assert "is not a whole game record" in done.stderr
+    n = len(finished)
+    assert f"({4 - n} played, {n} kept from games.jsonl, 0 failed)" in done.stderr
+    keys = [(r["condition"], r["config"], r["seed"]) for r in records(out)]
+    assert len(keys) == len(set(keys)) == 4  # no finished game played again; no cut line
+    assert records(out)[:len(finished)] == finished
+    assert (out / "tables.md").read_text() == (sequential / "tables.md").read_text()
+    assert games_of(out) == games_of(sequential), differences(games_of(out),
+                                                               games_of(sequential))
+
+
+def _group(pid: int) -> int | None:
+    try:
+        return os.getpgid(pid)
+    except ProcessLookupError:
+        return None
+
+
+def test_a_changed_policy_file_is_played_again(tmp_path):
+    policy = one_split_policy(tmp_path / "policy.json", range_cm=30.0)
+    out = tmp_path / "run"
+    flags = ("--no-paper-conditions",)
+    experiment(out, *flags, policies=f"mined:{policy}", games=1)
+    first = records(out)
+    one_split_policy(tmp_path / "policy.json", range_cm=20.0)
+    done = experiment(out, "--resume", *flags, policies=f"mined:{policy}", games=1)
+    assert ("all-mined: 1 game(s) in games.jsonl were played with another policy or "
+            "--max-sim-time than now (a policy file changed?); they are stale and are "
+            "played again") in done.stderr
+    assert "(1 played, 0 kept from games.jsonl, 0 failed)" in done.stderr
+    old, new = records(out)
+    assert old == first[0] and old["policy"]["r1"] != new["policy"]["r1"]
+    assert new["policy"]["r1"].startswith("mined:sha256:")
+    done = experiment(out, "--resume", *flags, policies=f"mined:{policy}", games=1)
+    assert "(0 played, 1 kept from games.jsonl, 0 failed)" in done.stderr
+
+
+def test_a_failed_game_is_one_line_and_played_again_on_resume(tmp_path, monkeypatch, caplog):
+    real, played = runner.play_local, []
+
+    def flaky(task: runner.GameTask, out: Path) -> runner.Played:
+        played.append(task.seed)
+        if task.seed == SEED_BASE + 1 and played.count(task.seed) == 1:
+            return runner.Played(task, None, "world exited with status 1: no room")
+        return real(task, out)
+
+    monkeypatch.setattr(runner, "play_local", flaky)
+    conditions = parse_conditions("fixed")
+    result = run_experiment(conditions, [CONFIG], 2, tmp_path, SEED_BASE, record=False)
+    assert (result.played, result.failed) == (2, 1)
+    assert [r["status"] for r in result.rows] == [
+        "ok", "error: world exited with status 1: no room"]
+    said = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+    assert said == ["all-fixed intersect seed 7 failed: world exited with status 1: no room"]
+    again = run_experiment(conditions, [CONFIG], 2, tmp_path, SEED_BASE, record=False,
+                           run=Run(resume=True))
+    assert (again.played, again.kept, again.failed) == (1, 1, 0)
+    assert played == [6, 7, 7] and [r["status"] for r in again.rows] == ["ok", "ok"]
+
+
+def test_parameters_are_conditions_and_the_default_is_the_game_itself(tmp_path):
+    out = tmp_path / "sweep"
+    done = experiment(out, "--no-paper-conditions", policies="fixed;fixed:range_cm=35,60",
+                      games=1, timeout=240.0)
+    seed = SEED_BASE
+    games = {k[0]: g for k, g in games_of(out).items()}
+    assert set(games) == {"all-fixed", "all-fixed[range_cm=35]", "all-fixed[range_cm=60]"}
+    at_35 = games["all-fixed[range_cm=35]"]
+    assert {r["policy"] for r in at_35["robots"].values()} == {"fixed:range_cm=35"}
+    for r in at_35["robots"].values():
+        r["policy"] = "fixed"
+    assert at_35 == games["all-fixed"]  # the default value is the constant: the same game
+    far = games["all-fixed[range_cm=60]"]
+    assert far != games["all-fixed"]  # the range reached the robots' policies
+    assert (out / "sweep_fixed_range_cm=35_60_range_cm.png").read_bytes()[:4] == b"\x89PNG"
+    assert "| | all-fixed[range_cm=60] |" in (out / "tables.md").read_text()
+    assert f"all-fixed[range_cm=60] {CONFIG} seed {seed}:" in done.stderr
+
+
+@pytest.mark.parametrize("args, says", [
+    (["experiment", "--policies", "fixed:range_cm=500"], "range_cm=500 cm is out of bounds; "
+     "expected 12 to 150 cm"),
+    (["experiment", "--policies", "fixed:radius_cm=3,4"], "fixed has no parameter "
+     "'radius_cm'; expected one of range_cm (cm, 12 to 150, default 35)"),
+    (["experiment", "--policies", "ttc:horizon_s=2,x"], "horizon_s='x' is not a number"),
+    (["experiment", "--policies", "fixed", "--jobs", "0"], "--jobs is 0, expected at least 1"),
+    (["experiment", "--policies", "fixed", "--jobs", "2", "--dask", "tcp://127.0.0.1:1"],
+     "--jobs 2 with --dask tcp://127.0.0.1:1"),
+    (["experiment", "--policies", "fixed", "--configs", CONFIG, "--dask", "tcp://127.0.0.1:1"],
+     "--dask tcp://127.0.0.1:1: no Dask scheduler answered"),
+    (["play", "--policy", "ttc:horizon_s=0.1"], "horizon_s=0.1 s is out of bounds"),
+    (["play", "--policy", "r1=orca:time_horizon_s=99"], "time_horizon_s=99 s is out of bounds"),
+    (["cmd", "set-policy", "r1", "fixed:range_cm=5"], "range_cm=5 cm is out of bounds"),
+    (["cmd", "set-policy", "r1", "fixed:" + "range_cm=25:" * 30], "characters; a policy spec "
+     "travels on the bus, which carries at most 256"),
+])
+def test_bad_parameters_are_one_line_and_exit_2(tmp_path, args, says):
+    out = ["--out", str(tmp_path / "x")] if args[0] == "experiment" else []
+    done = run_cli(*args, *out, timeout=60.0)
+    assert done.returncode == 2, done.stderr
+    lines = done.stderr.strip().splitlines()
+    assert len(lines) == 1 and says in lines[0], done.stderr
+    assert not (tmp_path / "x" / "games.csv").exists()
+
+
+def test_without_dask_the_flag_says_what_to_install(tmp_path):
+    (tmp_path / "distributed").mkdir()  # a dask.distributed that cannot be imported
+    (tmp_path / "distributed" / "__init__.py").write_text("raise ImportError('not here')\n")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(tmp_path), os.environ.get(
+        "PYTHONPATH", "")]))
+    done = run_cli("experiment", "--policies", "fixed", "--configs", CONFIG, "--dask",
+                   "tcp://127.0.0.1:8786", "--out", str(tmp_path / "x"), timeout=60.0, env=env)
+    assert done.returncode == 2
+    assert done.stderr.strip() == (
+        "clickswarm experiment: error: --dask needs dask.distributed, which is not installed: "
+        "pip install 'clickswarm[cluster]' (or 'dask[distributed]')")
