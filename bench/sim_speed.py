@@ -10,6 +10,11 @@ summary must be the same (column ``same``). The 3-robot row is the game
 tests/test_game.py plays (A, none, seed 1): its "game xRT" (sim seconds per wall
 second) is the speed the suite once asserted (at least 20; 166 on 2 shared cores at
 load 3), measured here beside its baselines instead.
+
+In configuration A most of a grown team stands still (8 points). ``--make-game K``
+plays instead, for each size, a generated game (:mod:`swarm.makegame`: a room of the
+paper's for every two robots, K points per robot, ``--seed``), in which every robot
+has work; column ``moved`` says how many robots did move.
 Baselines:
 
 - bare: the same topology and the one-tick message pattern without the game's
@@ -20,11 +25,13 @@ Baselines:
   pose: its start place in the game), through the same ``bus.Reactor`` and
   ``bus.Publishers``. 1-tick/bare says how much of the exchange the logic leaves.
 - IR-SIM (``ir-sim``, a one-process Python multi-robot simulator: differential
-  drive, its RVO behaviour, no walls or planner) with as many robots, dt 0.1 s,
-  top speed 0.12 m/s, headless. It is an optional bench dependency
-  (``pip install 'clickswarm[bench]'``); without it that column says so.
+  drive, its RVO behaviour, no walls or planner) with as many robots on a circle in a
+  world of the game's arena's size, dt 0.1 s, top speed 0.12 m/s, headless. It is an
+  optional bench dependency (``pip install 'clickswarm[bench]'``); without it that
+  column says so.
 
     python bench/sim_speed.py [--sizes 3,12,24,48] [--ticks 300] [--config A] [--policy none]
+    python bench/sim_speed.py --sizes 12,24,48 --make-game 2 --policy orca
 """
 
 from __future__ import annotations
@@ -47,6 +54,7 @@ from swarm.agent import bus_keys  # noqa: E402
 from swarm.arena import load_game  # noqa: E402
 from swarm.host import free_port, wait_port  # noqa: E402
 from swarm.launch import Children, PlayOptions, comparable, play  # noqa: E402
+from swarm.makegame import rooms_for, write_game  # noqa: E402
 from swarm.messages import Pose, RobotState, RobotTick, Tick, decode, encode  # noqa: E402
 from swarm.world import World, WorldOptions  # noqa: E402
 
@@ -141,15 +149,15 @@ def bare_ticks_per_s(n: int, ticks: int, config: str = "A") -> float:
 
 IRSIM_WORLD = """\
 world:
-  height: 3.2
-  width: 4.8
+  height: {h}
+  width: {w}
   step_time: {dt}
   sample_time: {dt}
   collision_mode: 'unobstructed'
   control_mode: 'auto'
 robot:
   - number: {n}
-    distribution: {{name: 'circle', radius: 1.4, center: [2.4, 1.6]}}
+    distribution: {{name: 'circle', radius: {r}, center: [{cx}, {cy}]}}
     kinematics: {{name: 'diff'}}
     shape: {{name: 'circle', radius: 0.06}}
     behavior: {{name: 'rvo', vxmax: {v}, vymax: {v}, acce: 1.0, factor: 1.0}}
@@ -158,8 +166,10 @@ robot:
 """
 
 
-def irsim_steps_per_s(n: int, steps: int) -> float | None:
-    """IR-SIM steps per second with ``n`` robots (None when ir-sim is not installed)."""
+def irsim_steps_per_s(n: int, steps: int, size_m: tuple[float, float] = (4.8, 3.2)
+                      ) -> float | None:
+    """IR-SIM steps per second with ``n`` robots on a circle in a world of ``size_m``
+    (None when ir-sim is not installed)."""
     try:
         import irsim
     except ImportError:
@@ -167,7 +177,9 @@ def irsim_steps_per_s(n: int, steps: int) -> float | None:
     logging.getLogger("irsim").setLevel(logging.ERROR)
     with tempfile.TemporaryDirectory() as tmp:
         world = Path(tmp) / "world.yaml"
-        world.write_text(IRSIM_WORLD.format(n=n, dt=DT_S, v=TOP_SPEED_MPS))
+        w, h = size_m
+        world.write_text(IRSIM_WORLD.format(n=n, dt=DT_S, v=TOP_SPEED_MPS, w=w, h=h,
+                                            cx=w / 2, cy=h / 2, r=min(w, h) / 2 - 0.2))
         env = irsim.make(str(world), headless=True, log_level="ERROR")
         try:
             if len(env.robot_list) != n:
@@ -224,6 +236,9 @@ def main() -> int:
     parser.add_argument("--config", default="A", help="game configuration")
     parser.add_argument("--policy", default="none", help="policy of every robot")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--make-game", type=int, metavar="K",
+                        help="play a generated game per size, K points per robot, in place "
+                        "of --config")
     parser.add_argument("--no-memory", action="store_true",
                         help="do not measure an agent process's memory")
     args = parser.parse_args()
@@ -232,7 +247,9 @@ def main() -> int:
         rss, pss = agent_memory_mb()
         print(f"one agent process: resident {rss:.1f} MB, proportional {pss:.1f} MB")
     sizes = [int(s) for s in args.sizes.split(",")]
-    print(f"game: --config {args.config} --policy {args.policy} --seed {args.seed}, lockstep, "
+    game_is = f"make-game --points-per-robot {args.make_game}" if args.make_game else \
+        f"--config {args.config}"
+    print(f"game: {game_is} --policy {args.policy} --seed {args.seed}, lockstep, "
           f"dt {DT_S} s; baselines {args.ticks} ticks each")
     try:
         import irsim  # noqa: F401
@@ -241,20 +258,29 @@ def main() -> int:
               "pip install 'clickswarm[bench]'); its columns are skipped")
     print(f"{'robots':>6} {'game t/s':>9} {'game xRT':>9} {'1-tick t/s':>10} {'bare t/s':>9} "
           f"{'1-tick/bare':>11} {'IR-SIM t/s':>11} {'IR-SIM xRT':>11} {'game/IR-SIM':>12} "
-          f"{'late':>5} {'same':>5}")
+          f"{'late':>5} {'same':>5} {'moved':>7}")
+    made = Path(tempfile.mkdtemp(prefix="sim_speed."))
     for n in sizes:
-        options = PlayOptions(config=args.config, robots=n, policy=args.policy, seed=args.seed)
+        config: str = args.config
+        robots: int | None = n
+        if args.make_game:
+            config, robots = str(made / f"made{n}.toml"), None
+            write_game(Path(config), n, *rooms_for(n), args.make_game, args.seed)
+        game = load_game(config, robots)
+        options = PlayOptions(config=config, robots=robots, policy=args.policy, seed=args.seed)
         s = play(options)
         one = play(dataclasses.replace(options, lookahead=1))  # the same game, tick by tick
         game_tps, one_tps = (x["sim_time_s"] / DT_S / x["wall_time_s"] for x in (s, one))
         late = sum(r["late_inputs"] for x in (s, one) for r in x["robots"].values())
-        bare = bare_ticks_per_s(n, args.ticks, args.config)
-        irsim_tps = irsim_steps_per_s(n, args.ticks)
+        bare = bare_ticks_per_s(n, args.ticks, config)
+        irsim_tps = irsim_steps_per_s(n, args.ticks, (game.arena.width_m, game.arena.height_m))
+        moved = sum(r["path_length_m"] > 0 for r in s["robots"].values())
         ir = ("-", "-", "-") if irsim_tps is None else (
             f"{irsim_tps:.0f}", f"{irsim_tps * DT_S:.1f}", f"{game_tps / irsim_tps:.2f}")
         print(f"{n:>6} {game_tps:>9.0f} {game_tps * DT_S:>9.1f} {one_tps:>10.0f} {bare:>9.0f} "
               f"{one_tps / bare:>11.2f} {ir[0]:>11} {ir[1]:>11} {ir[2]:>12} {late:>5} "
-              f"{'yes' if comparable(s) == comparable(one) else 'NO':>5}", flush=True)
+              f"{'yes' if comparable(s) == comparable(one) else 'NO':>5} "
+              f"{f'{moved}/{n}':>7}", flush=True)
     return 0
 
 

@@ -89,11 +89,22 @@ class Grid:
 
     @classmethod
     def build(cls, arena: Arena, resolution_m: float, clearance_m: float) -> Grid:
+        """Free: each wall's surface at least ``clearance_m`` away, each wall looked at
+        only in the cells of its box grown by that (no cell beyond is near it)."""
         nx = int(round(arena.width_m / resolution_m))
         ny = int(round(arena.height_m / resolution_m))
-        xs, ys = np.meshgrid((np.arange(nx) + 0.5) * resolution_m,
-                             (np.arange(ny) + 0.5) * resolution_m)
-        free = arena._wall_distance(xs.ravel(), ys.ravel()).reshape(ny, nx) >= clearance_m
+        cx = (np.arange(nx) + 0.5) * resolution_m
+        cy = (np.arange(ny) + 0.5) * resolution_m
+        free = np.ones((ny, nx), dtype=bool)
+        reach = clearance_m + arena.wall_thickness_m / 2 + resolution_m
+        for w in arena.walls:
+            i0, i1 = np.searchsorted(cx, (min(w.x0, w.x1) - reach, max(w.x0, w.x1) + reach))
+            j0, j1 = np.searchsorted(cy, (min(w.y0, w.y1) - reach, max(w.y0, w.y1) + reach))
+            xs, ys = np.meshgrid(cx[i0:i1], cy[j0:j1])
+            near = Arena(arena.name, arena.width_m, arena.height_m, arena.wall_thickness_m,
+                         (w,), ())
+            free[j0:j1, i0:i1] &= near._wall_distance(xs, ys) >= clearance_m
+        xs, ys = np.meshgrid(cx, cy)
         free &= (xs > 0) & (xs < arena.width_m) & (ys > 0) & (ys < arena.height_m)
         free.setflags(write=False)
         return cls(resolution_m, free)
@@ -114,6 +125,15 @@ class Grid:
     def is_free(self, x: float, y: float) -> bool:
         i, j = self.cell(x, y)
         return bool(self.free[j, i])
+
+    @cached_property
+    def padded(self) -> bytes:
+        """``free`` with a blocked border, one byte a cell, column after column: cell
+        (i, j) is byte (i + 1) * (ny + 2) + j + 1. What A* reads (swarm.planner)."""
+        ny, nx = self.free.shape
+        cells = np.zeros((nx + 2, ny + 2), dtype=bool)
+        cells[1:-1, 1:-1] = self.free.T
+        return cells.tobytes()
 
 
 @dataclass(frozen=True)
@@ -271,10 +291,15 @@ def load_arena(name: str = "default") -> Arena:
 
 def load_game(name: str, robots: int | None = None) -> GameConfig:
     """A configuration by name (``A``, ``C``, ``D``, ``intersect``, ``close``) or file,
-    with ``robots`` robots when given (see :meth:`GameConfig.with_robots`)."""
+    with ``robots`` robots when given (see :meth:`GameConfig.with_robots`). Its arena is
+    a built-in one by name, or a TOML file named relative to the game file's folder (as
+    ``clickswarm make-game`` writes them, side by side)."""
     path = _data_file("game", name)
     f = _decoded(path, "game config", _GameFile)
-    game = GameConfig(path.stem if f.name is UNSET else f.name, load_arena(f.arena),
+    arena = f.arena
+    if arena.endswith(".toml") and not Path(arena).is_absolute():
+        arena = str(path.parent / arena)
+    game = GameConfig(path.stem if f.name is UNSET else f.name, load_arena(arena),
                       tuple(f.robots), tuple(f.points), str(path))
     return game if robots is None else game.with_robots(robots)
 

@@ -17,6 +17,15 @@ round's winner (:func:`winner`) and the rounds the world runs (:class:`Auctionee
 announce, wait for the bids, award), so the mechanism reads in one place. The
 auctioneer is free of the bus: it announces, awards and waits through functions
 it is given.
+
+A team of a hundred with three hundred points makes :func:`best_bid` price every
+point from every robot, an A* search each, in each of three hundred rounds. An agent
+bids through a :class:`Bidder` instead, which makes the same bid with a few: it tries
+the points nearest first by a lower bound of the path cost (the straight line: no path
+is shorter), and stops at the first whose bound alone makes a dearer bid than the best
+so far; the points sorted by bound from each place a tour ends are kept, so a round
+walks down a list. ``bench/auction_speed.py`` times it; ``tests/test_allocation.py``
+holds it to the allocations :func:`best_bid` gave.
 """
 
 from __future__ import annotations
@@ -24,7 +33,10 @@ from __future__ import annotations
 import logging
 import math
 import re
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from functools import lru_cache
+
+import msgspec
 
 from swarm.arena import InterestPoint
 from swarm.messages import Announce, Award, Bid, Point
@@ -32,8 +44,12 @@ from swarm.messages import Announce, Award, Bid, Point
 log = logging.getLogger(__name__)
 
 BID_TIMEOUT_S = 10.0  # a round waits at most this long for the bids
+BOUND_SLACK_M = 1e-9  # a path's length, summed in floats, may undercut the straight line
+
+Place = tuple[float, float]
 
 
+@lru_cache(maxsize=1024)  # the world sorts its live robots by it while it waits for bids
 def robot_order(robot: str) -> tuple[str, int, str]:
     """Natural order of robot ids: r2 before r10."""
     m = re.fullmatch(r"([A-Za-z_-]*)(\d*)(.*)", robot)
@@ -59,6 +75,61 @@ def best_bid(robot: str, round_: int, tour: Sequence[tuple[float, float]],
     return Bid(robot=robot, round=round_, point=best[1], cost_m=round(best[0], 6))
 
 
+def straight_lines(a: Place, bs: list[Place]) -> list[float]:
+    """The straight-line distance from ``a`` to each of ``bs``: no path is shorter."""
+    return [math.dist(a, b) for b in bs]
+
+
+class Bidder:
+    """A robot's bids, as :func:`best_bid` makes them, priced nearest first.
+
+    ``cost`` is the path cost (the agent's A*, cached), ``bounds`` lower bounds of it
+    from one place to many (:func:`straight_lines`, or
+    :func:`swarm.planner.lower_bounds`, which knows the walls). From where its tour
+    ends, the points are tried in order of their bound; once the tour
+    so far plus a point's bound exceeds the best bid priced, no point after it can bid
+    lower, so none is priced. Ties on cost go to the lower point id, as in
+    :func:`best_bid`: every point whose bound does not exceed the best is priced."""
+
+    def __init__(self, robot: str, cost: Callable[[Place, Place], float],
+                 bounds: Callable[[Place, list[Place]], list[float]] = straight_lines) -> None:
+        self.robot = robot
+        self.cost = cost
+        self.bounds = bounds
+        self._nearest: dict[Place, tuple[frozenset[str], list[tuple[float, str]]]] = {}
+
+    def bid(self, round_: int, tour: Sequence[Place], points: Mapping[str, Point]) -> Bid | None:
+        """The bid for the point of ``points`` (those announced, by id) it can add most
+        cheaply to ``tour`` (where the robot is, then its unvisited points): the tour's
+        cost with the point appended."""
+        so_far = sum(self.cost(a, b) for a, b in zip(tour, tour[1:]))
+        end = tour[-1]
+        best: tuple[float, str] | None = None
+        for bound, pid in self._by_bound(end, points):
+            p = points.get(pid)
+            if p is None:
+                continue
+            if best is not None and so_far + bound > best[0] + BOUND_SLACK_M:
+                break
+            c = so_far + self.cost(end, (p.x_m, p.y_m))
+            if math.isfinite(c) and (best is None or (c, p.id) < best):
+                best = (c, p.id)
+        if best is None:
+            return None
+        return Bid(robot=self.robot, round=round_, point=best[1], cost_m=round(best[0], 6))
+
+    def _by_bound(self, end: Place, points: Mapping[str, Point]) -> list[tuple[float, str]]:
+        """The points by their bound from ``end``: kept from an earlier round, unless
+        this one announces a point that was not among them (a re-auction's)."""
+        kept = self._nearest.get(end)
+        if kept is None or not points.keys() <= kept[0]:
+            bounds = self.bounds(end, [(p.x_m, p.y_m) for p in points.values()])
+            ranked = sorted(zip(bounds, points))
+            kept = (frozenset(points), ranked)
+            self._nearest[end] = kept
+        return kept[1]
+
+
 def winner(round_: int, bids: Iterable[Bid]) -> Award | None:
     """Lowest bid wins; ties to the lower robot id."""
     ranked = sorted((b for b in bids if b.round == round_),
@@ -74,7 +145,14 @@ class Auctioneer:
     live robots (``bidders()``), waits (``wait(until, timeout_s)``) until each has bid
     or is no longer live, and awards the point of the lowest bid; ``award`` gives it to
     the robot (and says so) before the next round, so a robot lost meanwhile gives its
-    points back. Round numbers go on through the game's re-auctions."""
+    points back. Round numbers go on through the game's re-auctions.
+
+    A robot whose tour did not grow and whose point was not awarded would bid the same
+    again (its cheapest point is still there, and fewer points cannot make another
+    cheaper): its bid is kept into the next round, whose announce asks only the others
+    (``Announce.robots``: the winner, and those that bid for the point it won). The
+    rounds and awards are those of asking everyone each round; a hundred robots answer
+    three hundred rounds with a few bids each instead of a hundred."""
 
     def __init__(self, announce: Callable[[Announce], None], award: Callable[[Award], None],
                  wait: Callable[[Callable[[], bool], float], bool],
@@ -101,30 +179,36 @@ class Auctioneer:
     def auction(self, points: Sequence[InterestPoint]) -> None:
         """Rounds until every point is awarded, no robot is live or a round has no bids."""
         left = [_point(p) for p in points]
+        kept: dict[str, Bid] = {}  # bids that stand for the next round, by robot
         while left:
             robots = self.bidders()
             if not robots:
                 break
-            award = self._round(left, robots)
+            bids = self._round(left, robots, kept)
+            award = winner(self.round, bids)
             if award is None:
+                log.warning("auction round %d: no bids for %s", self.round,
+                            [p.id for p in left])
                 break
             self.award(award)
             left = [p for p in left if p.id != award.point]
+            kept = {b.robot: b for b in bids if b.robot != award.robot and b.point != award.point}
 
-    def _round(self, points: list[Point], robots: list[str]) -> Award | None:
-        """One round among ``robots``: its award, or None when nobody bid."""
+    def _round(self, points: list[Point], robots: list[str], kept: dict[str, Bid]) -> list[Bid]:
+        """One round among ``robots``: those without a bid ``kept`` are asked; the bids
+        of the round, theirs and the kept ones (of robots still live)."""
         self.round += 1
         self.bids.clear()
-        self.announce(Announce(round=self.round, points=points, robots=robots))
-        self.wait(lambda: self._all_bid(robots), BID_TIMEOUT_S)
-        award = winner(self.round, self.bids.values())
-        if award is None:
-            log.warning("auction round %d: no bids for %s", self.round, [p.id for p in points])
-        return award
+        ask = [r for r in robots if r not in kept]
+        self.announce(Announce(round=self.round, points=points, robots=ask))
+        self.wait(lambda: self._all_bid(ask), BID_TIMEOUT_S)
+        asked = [b for b in self.bids.values() if b.round == self.round and b.robot in ask]
+        return asked + [msgspec.structs.replace(kept[r], round=self.round)
+                        for r in robots if r in kept]
 
     def _all_bid(self, robots: list[str]) -> bool:
-        """Every robot of the round bid, or is no longer live (lost: not waited for)."""
-        live = self.bidders()
+        """Every robot asked bid, or is no longer live (lost: not waited for)."""
+        live = set(self.bidders())
         return all(r in self.bids or r not in live for r in robots)
 
 

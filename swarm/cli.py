@@ -32,6 +32,7 @@ COMMAND_MODULES = [
     "swarm.launch",
     "swarm.tools",
     "swarm.command",
+    "swarm.makegame",
     "swarm_operator.cli",
     "swarm_operator.study",
     "swarm.recording.recorder",
@@ -41,6 +42,7 @@ COMMAND_MODULES = [
     "deploy.cli",
     "deploy.experiment",
     "deploy.demo",
+    "deploy.learn",
     "tracker.node",
 ]
 
@@ -56,6 +58,7 @@ COMMANDS = {
     "cmd": "swarm.command",
     "operator": "swarm_operator.cli",
     "tracker": "tracker.node",
+    "study": "swarm_operator.study",
 }
 
 

@@ -186,7 +186,10 @@
 
   function fit() {
     const a = game.hello.arena;
-    const w = Math.max(480, Math.min(window.innerWidth - 420, 1200));
+    let w = Math.max(480, Math.min(window.innerWidth - 420, 1200));
+    // a tall arena (make-game --rooms 2x8) fits the window's height as well
+    const high = Math.max(320, window.innerHeight - 24);
+    w = Math.min(w, (high - 2 * MARGIN_PX) * a.width_m / a.height_m + 2 * MARGIN_PX);
     canvas.width = Math.round(w);
     canvas.height = Math.round((w - 2 * MARGIN_PX) * a.height_m / a.width_m + 2 * MARGIN_PX);
     dirty = true;

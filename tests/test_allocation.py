@@ -1,0 +1,105 @@
+"""The auction shares out the points as it did before it was made fast (issue 25): the
+same robot gets the same points in the same order, for A, C and D, grown teams and
+generated games, as the golden taken with the code before; the agents' Bidder bids as
+:func:`swarm.auction.best_bid` does, and the planner's lower bounds are lower bounds."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import math
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+from conftest import GOLDEN
+
+from swarm.arena import GameConfig, load_game
+from swarm.auction import Bidder, best_bid
+from swarm.makegame import make_game, parse_rooms
+from swarm.messages import Point
+from swarm.planner import NoPath, lower_bounds, plan
+
+BENCH = Path(__file__).resolve().parents[1] / "bench" / "auction_speed.py"
+CASES = json.loads((GOLDEN / "allocations.json").read_text())["cases"]
+
+
+@cache
+def bench():
+    spec = importlib.util.spec_from_file_location("auction_speed", BENCH)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def allocation(game: GameConfig, seed: int) -> dict[str, list[str]]:
+    """bench/auction_speed.py's: the world's auctioneer and the game's agents, no bus."""
+    return bench().allocation(game, seed)
+
+
+def case_game(case: dict) -> GameConfig:
+    if "make_game" in case:
+        m = case["make_game"]
+        return make_game("made", m["robots"], *parse_rooms(m["rooms"]), m["points_per_robot"],
+                         m["seed"])
+    return load_game(case["config"], case["robots"])
+
+
+def case_name(case: dict) -> str:
+    what = case.get("config") or "make-game {robots} {rooms} {points_per_robot} {seed}".format(
+        **case["make_game"])
+    return f"{what}-{case.get('robots') or ''}-seed{case['seed']}"
+
+
+@pytest.mark.parametrize("case", CASES, ids=case_name)
+def test_the_auction_shares_the_points_out_as_before(case: dict) -> None:
+    assert allocation(case_game(case), case["seed"]) == case["allocation"]
+
+
+def priced(game: GameConfig):
+    @cache
+    def cost(a: tuple[float, float], b: tuple[float, float]) -> float:
+        try:
+            return plan(game.grid, a, b).length_m
+        except NoPath:
+            return math.inf
+    return cost
+
+
+@pytest.mark.parametrize("config", ["D", "made"])
+def test_a_bidder_bids_what_best_bid_bids(config: str) -> None:
+    """Random tours over random rounds of points, one Bidder throughout (its kept orders
+    reused, and rebuilt when a round brings back points it had not seen)."""
+    game = load_game("D") if config == "D" else make_game("made", 8, 3, 2, 2, 3)
+    cost = priced(game)
+    bidder = Bidder("r1", cost, lambda a, bs: lower_bounds(game.arena, game.grid, a, bs))
+    rng = np.random.default_rng(4)
+    everything = [Point(id=p.id, x_m=p.x_m, y_m=p.y_m) for p in game.points]
+    places = [(p.x_m, p.y_m) for p in everything]
+    for round_ in range(60):
+        here = (round(float(rng.uniform(0.1, game.arena.width_m - 0.1)), 3),
+                round(float(rng.uniform(0.1, game.arena.height_m - 0.1)), 3))
+        tour = [here] + [places[k] for k in rng.permutation(len(places))[:round_ % 3]]
+        left = [p for p in everything if rng.random() < 0.6] or everything[:1]
+        want = best_bid("r1", round_, tour, left, cost)
+        assert bidder.bid(round_, tour, {p.id: p for p in left}) == want, (tour, left)
+
+
+def test_lower_bounds_are_never_longer_than_the_plan() -> None:
+    game = make_game("made", 6, 3, 3, 2, 5)
+    grid = game.grid
+    rng = np.random.default_rng(2)
+    free = np.argwhere(grid.free)
+    tight = 0
+    for k in range(30):
+        j, i = free[rng.integers(len(free))]
+        a = grid.centre(int(i), int(j)) if k % 3 else (  # and some off the free cells
+            float(rng.uniform(0, 4.8)), float(rng.uniform(0, 4.8)))
+        bs = [grid.centre(int(i), int(j)) for j, i in free[rng.integers(len(free), size=4)]]
+        for b, bound in zip(bs, lower_bounds(game.arena, grid, a, bs)):
+            length = plan(grid, a, b).length_m
+            assert bound <= length + 1e-9, (a, b, bound, length)
+            tight += bound > math.dist(a, b) + 1e-6
+    assert tight, "across walls the bound is more than the straight line"
