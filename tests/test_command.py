@@ -45,7 +45,8 @@ def test_the_command_is_the_consoles_on_its_key():
     key, cmd = command(request("pause", "r1"), KEYS, 12.3)
     assert key == "clickswarm/default/robot/r1/cmd"
     assert encode(cmd) == (b'{"op":"pause","issued_by":"cli","t_s":12.3,"robot":"r1",'
-                           b'"policy":"","view_t_s":null}')
+                           b'"policy":"","view_t_s":null,"intervention":false,'
+                           b'"policy_said":""}')
     key, cmd = command(request("set_policy", "all", "ttc", "script"), bus.Keys("lab"), 4.0)
     assert key == "clickswarm/lab/fleet/cmd"
     assert cmd == Command(op="set_policy", issued_by="script", t_s=4.0, robot="", policy="ttc")
