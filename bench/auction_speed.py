@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import cProfile
+import hashlib
 import json
 import os
 import pstats
@@ -90,6 +91,7 @@ class AuctionClock:
         self.points, self.awards = points, 0
         self.first: float | None = None
         self.last: float | None = None
+        self.times: list[float] = []  # of each award
         self.done = threading.Event()
         keys = bus.Keys(session)
         self._session = bus.open_session(bus.BusOptions(connect=(endpoint,), session=session))
@@ -104,12 +106,19 @@ class AuctionClock:
 
     def _award(self, sample: Any) -> None:
         self.awards += 1
+        if self.awards <= self.points:  # not those of re-auctions in the game
+            self.times.append(time.monotonic())
         if self.awards == self.points:
             self.last = time.monotonic()
             self.done.set()
 
     def seconds(self) -> float | None:
         return None if self.first is None or self.last is None else self.last - self.first
+
+    def rounds_ms(self) -> dict[str, float]:
+        """The time between two of the first awards (a round), median and slowest, ms."""
+        gaps = sorted(b - a for a, b in zip(self.times, self.times[1:])) or [0.0]
+        return {"median": round(1e3 * gaps[len(gaps) // 2], 1), "max": round(1e3 * gaps[-1], 1)}
 
     def close(self) -> None:
         for sub in self._subs:
@@ -190,7 +199,7 @@ def play(config: str, robots: int | None, seed: int, policy: str) -> int:
     print(json.dumps({
         "config": config, "policy": policy, "seed": seed, "robots": len(game.robots),
         "points": len(game.points), "agents_up_s": round(up_s, 1),
-        "allocation_s": round(clock.seconds() or -1.0, 3),
+        "allocation_s": round(clock.seconds() or -1.0, 3), "round_ms": clock.rounds_ms(),
         "moved": sum(r["path_length_m"] > 0 for r in team),
         "shortest_path_m": min(r["path_length_m"] for r in team),
         "visited": sum(len(r["visited"]) for r in team),
@@ -198,6 +207,10 @@ def play(config: str, robots: int | None, seed: int, policy: str) -> int:
         "sim_time_s": summary["sim_time_s"], "game_wall_s": summary["wall_time_s"],
         "late_inputs": sum(r["late_inputs"] for r in team),
         "min_pair_distance_m": summary["min_pair_distance_m"],
+        "lost": sum(r["lost"] for r in team), "summary": str(folder / "summary.json"),
+        "summary_sha1": hashlib.sha1(json.dumps(
+            {k: v for k, v in summary.items() if k not in ("wall_time_s", "realtime_factor")},
+            sort_keys=True).encode()).hexdigest()[:12],
         "total_wall_s": round(time.monotonic() - t0, 1),
         "load_1min": round(os.getloadavg()[0], 1)}))
     return 0

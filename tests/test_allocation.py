@@ -1,7 +1,8 @@
 """The auction shares out the points as it did before it was made fast (issue 25): the
 same robot gets the same points in the same order, for A, C and D, grown teams and
 generated games, as the golden taken with the code before; the agents' Bidder bids as
-:func:`swarm.auction.best_bid` does, and the planner's lower bounds are lower bounds."""
+:func:`swarm.auction.best_bid` does, the planner's lower bounds are lower bounds, and the
+auctioneer that keeps the bids that cannot change awards what asking everyone does."""
 
 from __future__ import annotations
 
@@ -15,10 +16,10 @@ import numpy as np
 import pytest
 from conftest import GOLDEN
 
-from swarm.arena import GameConfig, load_game
-from swarm.auction import Bidder, best_bid
+from swarm.arena import GameConfig, InterestPoint, load_game
+from swarm.auction import Auctioneer, Bidder, best_bid, winner
 from swarm.makegame import make_game, parse_rooms
-from swarm.messages import Point
+from swarm.messages import Announce, Award, Point
 from swarm.planner import NoPath, lower_bounds, plan
 
 BENCH = Path(__file__).resolve().parents[1] / "bench" / "auction_speed.py"
@@ -103,3 +104,48 @@ def test_lower_bounds_are_never_longer_than_the_plan() -> None:
             assert bound <= length + 1e-9, (a, b, bound, length)
             tight += bound > math.dist(a, b) + 1e-6
     assert tight, "across walls the bound is more than the straight line"
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_kept_bids_award_what_asking_every_robot_awards(seed: int) -> None:
+    """The auctioneer asks only the robots whose bid may have changed; a reference that
+    asks every live robot every round awards the same, also when a robot drops out."""
+    rng = np.random.default_rng(seed)
+    starts = {f"r{k}": [(float(x), float(y))] for k, (x, y) in
+              enumerate(rng.uniform(0, 5, (6, 2)).round(2), 1)}
+    points = [InterestPoint(f"p{k}", float(x), float(y))
+              for k, (x, y) in enumerate(rng.uniform(0, 5, (30, 2)).round(1), 1)]
+    gone_at = int(rng.integers(5, 25))  # r3 is lost after this many awards
+
+    def live(awarded: int) -> list[str]:
+        return [r for r in starts if r != "r3" or awarded < gone_at]
+
+    tours = {r: list(t) for r, t in starts.items()}
+    awards: list[Award] = []
+
+    def announce(msg: Announce) -> None:
+        for robot in msg.robots:
+            bid = best_bid(robot, msg.round, tours[robot], msg.points, math.dist)
+            if bid is not None:
+                auctioneer.take(bid)
+
+    def award(msg: Award) -> None:
+        awards.append(msg)
+        p = next(p for p in points if p.id == msg.point)
+        tours[msg.robot].append((p.x_m, p.y_m))
+
+    auctioneer = Auctioneer(announce, award, lambda until, timeout_s: until(),
+                            lambda: live(len(awards)))
+    auctioneer.auction(points)
+    reference, left = [], [Point(id=p.id, x_m=p.x_m, y_m=p.y_m) for p in points]
+    tours = {r: list(t) for r, t in starts.items()}
+    for round_ in range(1, len(points) + 1):
+        bids = [best_bid(r, round_, tours[r], left, math.dist) for r in live(round_ - 1)]
+        won = winner(round_, [b for b in bids if b is not None])
+        assert won is not None
+        reference.append(won)
+        p = next(p for p in left if p.id == won.point)
+        tours[won.robot].append((p.x_m, p.y_m))
+        left.remove(p)
+    assert awards == reference
+    assert len({a.robot for a in awards}) > 3
