@@ -27,7 +27,8 @@ STRING = "std_msgs/msg/String"
 
 
 def expected_topic(key: str) -> str:
-    """The guide's table (docs/recording.md), restated: robot/<id>/x -> /<id>/x, event -> /events, else /<key>;
+    """The guide's table (docs/recording.md), restated:
+    robot/<id>/x -> /<id>/x, event -> /events, else /<key>;
     characters ROS does not allow in a name become '_'."""
     if key == "event":
         return "/events"

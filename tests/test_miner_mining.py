@@ -214,7 +214,8 @@ def test_cli_skips_a_recording_without_clicks(tmp_path):
     proc = run_mine(tmp_path / "a.jsonl", quiet, tmp_path / "b.jsonl", "--out", tmp_path / "out")
     assert proc.returncode == 0, proc.stderr
     warnings = [ln for ln in proc.stderr.splitlines() if "warning" in ln]
-    assert warnings == [f"clickswarm mine: warning: recording {quiet}: no operator clicks (per-robot "
+    assert warnings == [f"clickswarm mine: warning: recording {quiet}: no operator clicks "
+                        "(per-robot "
                         "pause/resume/toggle commands); skipped"]
     assert "mined 2 recording(s), skipped 1 without operator clicks" in proc.stderr
     doc = json.loads((tmp_path / "out" / "policy.json").read_text())

@@ -71,7 +71,8 @@ def test_session_without_credentials_cannot_command_a_robot(tmp_path):
 
 
 def test_host_router_joins_the_main_one_only_with_the_team_credentials(tmp_path):
-    """The guide's router per host (docs/hosts.md): one router.json5 (the team's user, the dictionary)
+    """The guide's router per host (docs/hosts.md):
+    one router.json5 (the team's user, the dictionary)
     for every router; a host router with a wrong password carries nothing across."""
     users = tmp_path / "users.txt"
     users.write_text("robot:team-secret\noperator:op-secret\n")
@@ -213,7 +214,8 @@ def _run(*args: str, timeout: float) -> subprocess.CompletedProcess:
 
 
 def _usrpwd_files(folder) -> tuple[str, str, str]:
-    """The guide's files (docs/hosts.md): router.json5 (the team's user and the dictionary), team.json5
+    """The guide's files (docs/hosts.md):
+    router.json5 (the team's user and the dictionary), team.json5
     (the team's user), and a wrong password."""
     users = folder / "users.txt"
     users.write_text("robot:team-secret\noperator:op-secret\n")
