@@ -171,6 +171,7 @@ def play(config: str, robots: int | None, seed: int, policy: str) -> int:
                               preexec_fn=die_with_parent)]
     folder = Path(tempfile.mkdtemp(prefix="auction_speed."))
     t0 = time.monotonic()
+    clock: AuctionClock | None = None
     try:
         wait_port(port)
         with open(folder / "agents.log", "w") as agents_log:
@@ -187,14 +188,16 @@ def play(config: str, robots: int | None, seed: int, policy: str) -> int:
                                  stdout=subprocess.DEVNULL, preexec_fn=die_with_parent)
         procs.append(world)
         status = world.wait()
-        clock.close()
         if status != 0:
             print(json.dumps({"config": config, "policy": policy, "world_status": status}))
             return 1
         summary = json.loads((folder / "summary.json").read_text())
     finally:
+        if clock is not None:  # its session, before the router goes
+            clock.close()
         for proc in reversed(procs):
             stop_process(proc)
+    assert clock is not None
     team = summary["robots"].values()
     print(json.dumps({
         "config": config, "policy": policy, "seed": seed, "robots": len(game.robots),

@@ -28,7 +28,6 @@ hold at that spacing is refused in one line naming the most they hold.
 from __future__ import annotations
 
 import argparse
-import logging
 import math
 import re
 import shlex
@@ -47,8 +46,6 @@ from swarm.arena import (
     load_game,
 )
 from swarm.policies.geometry import KEEP_OUT_M
-
-log = logging.getLogger(__name__)
 
 ROOM_M = 1.6  # a room's side, as the default arena's
 DOORWAY_M = 0.5

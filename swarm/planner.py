@@ -116,7 +116,7 @@ def line_of_sight(grid: Grid, a: tuple[float, float], b: tuple[float, float]) ->
 
 
 def _farthest_in_sight(grid: Grid, points: list[tuple[float, float]], k: int,
-                       chunk: int = 16) -> int:
+                       chunk: int = 32) -> int:
     """The last of ``points[k + 2:]`` in :func:`line_of_sight` of ``points[k]``, else
     ``k + 1``: what trying them one at a time from the last finds, with the same samples,
     ``chunk`` of them in one pass over the grid."""

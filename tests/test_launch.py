@@ -24,10 +24,12 @@ CLI = [sys.executable, "-m", "swarm.cli"]
 
 @pytest.fixture(scope="module")
 def realtime_play() -> Iterator[tuple[subprocess.Popen, Lines, int]]:
-    """A realtime game with the web console, in session 'listen'; stopped with Ctrl-C."""
+    """A realtime game with the web console, in session 'listen'; stopped with Ctrl-C.
+    At a fifth of real time its 15 s of game last 75 s: the tests listen in before it ends."""
     port = free_port()
     proc = subprocess.Popen([*CLI, "play", "--config", "intersect", "--mode", "realtime",
-                             "--max-sim-time", "120", "--operator", "web", "--port", str(port),
+                             "--speed", "0.2", "--max-sim-time", "120", "--operator", "web",
+                             "--port", str(port),
                              "--session", "listen"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     try:
