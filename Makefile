@@ -26,7 +26,7 @@ system-deps:
 	DEBIAN_FRONTEND=noninteractive apt-get install -y -q chromium weka iproute2 gcc
 
 demo: $(STAMP)
-	$(VPY) -m swarm.cli demo --out report
+	$(VPY) -m clickswarm demo --out report
 
 test: $(STAMP)
 	$(VPY) -m pytest -q

@@ -49,7 +49,7 @@ from swarm import bus  # noqa: E402
 from swarm.agent import Agent, AgentOptions  # noqa: E402
 from swarm.arena import GameConfig, load_game  # noqa: E402
 from swarm.auction import Auctioneer  # noqa: E402
-from swarm.host import die_with_parent, free_port, stop_process, wait_port  # noqa: E402
+from swarm.localhost import die_with_parent, free_port, stop_process, wait_port  # noqa: E402
 from swarm.messages import Announce, Award, Bid, Message, encode  # noqa: E402
 
 
@@ -165,7 +165,7 @@ def play(config: str, robots: int | None, seed: int, policy: str) -> int:
     size = ["--robots", str(robots)] if robots else []
     port = free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
-    cli = [sys.executable, "-m", "swarm.cli"]
+    cli = [sys.executable, "-m", "clickswarm"]
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))  # stop every child, below
     procs = [subprocess.Popen([*cli, "router", "--listen", endpoint],
                               preexec_fn=die_with_parent)]

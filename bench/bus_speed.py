@@ -34,9 +34,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import zenoh  # noqa: E402
 
 from swarm import bus  # noqa: E402
-from swarm.host import free_port, wait_port  # noqa: E402
-from swarm.launch import Children  # noqa: E402
+from swarm.localhost import free_port, wait_port  # noqa: E402
 from swarm.messages import Pose, decode, encode  # noqa: E402
+from swarm_launch.launch import Children  # noqa: E402
 
 SESSION = "bench"
 RAW_PING, RAW_PONG = "bench/raw/ping", "bench/raw/pong"

@@ -25,7 +25,7 @@ from miner.report import Source, policy_doc
 from miner.synth import game_stream
 from miner.train import fit
 from miner.vectors import training_set
-from swarm.tree import MinedTree
+from swarm.mined_tree import MinedTree
 
 log = logging.getLogger("bench.policy_speed")
 

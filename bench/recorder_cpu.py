@@ -43,15 +43,16 @@ FIGURES = ("handle_us", "flush_ms", "process_us")
 
 def record_stream(config: str, out: Path) -> list[tuple[str, str, str]]:
     """``(kind, key, payload)`` of every sample a recorder took in during one game."""
-    from swarm import bus, rrd
-    from swarm.launch import PlayOptions, play
+    from swarm import bus
+    from swarm.recording import reader
+    from swarm_launch.launch import PlayOptions, play
 
     rrd_file = out.with_suffix(".rrd")
     play(PlayOptions(config=config, seed=1, record=str(rrd_file)))
     keys = bus.Keys(SESSION)
-    items = [(a, "data", keys(k), p.decode()) for a, k, p in rrd.read_payloads(rrd_file)]
+    items = [(a, "data", keys(k), p.decode()) for a, k, p in reader.read_payloads(rrd_file)]
     items += [(a.arrival, "liveliness:" + ("put" if a.alive else "delete"),
-               keys(f"alive/{a.role}/{a.ident}"), "") for a in rrd.read_liveliness(rrd_file)]
+               keys(f"alive/{a.role}/{a.ident}"), "") for a in reader.read_liveliness(rrd_file)]
     return [item[1:] for item in sorted(items)]
 
 
@@ -132,7 +133,7 @@ def main() -> int:
                                     args.out)))
         return 0
     sys.path.insert(0, str(HERE))
-    from swarm import rrd
+    from swarm.recording import reader
 
     trees = {"this tree": HERE}
     if args.baseline_path:
@@ -151,7 +152,7 @@ def main() -> int:
             for name, tree in trees.items():
                 out = Path(tmp) / f"run{block}-{name.replace(' ', '_')}.rrd"
                 results[name].append(run_tree(tree, stream, args, out))
-                got = [p for _, _, p in rrd.read_payloads(out)]
+                got = [p for _, _, p in reader.read_payloads(out)]
                 if got != payloads:
                     raise SystemExit(f"{name}: the file holds {len(got)} payloads, not the "
                                      f"{len(payloads)} of the stream (or not in order)")

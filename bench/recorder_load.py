@@ -34,9 +34,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from swarm import bus, rrd  # noqa: E402
+from swarm import bus  # noqa: E402
 from swarm import messages as m  # noqa: E402
-from swarm.host import free_port, listens  # noqa: E402
+from swarm.localhost import free_port, listens  # noqa: E402
+from swarm.recording import reader  # noqa: E402
 from swarm.world import LOOKAHEAD_TICKS  # noqa: E402
 
 log = logging.getLogger("recorder_load")
@@ -44,7 +45,7 @@ SESSION = "bench"
 
 
 def start(*args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "swarm.cli", *args],
+    return subprocess.Popen([sys.executable, "-m", "clickswarm", *args],
                             cwd=Path(__file__).resolve().parents[1])
 
 
@@ -126,7 +127,7 @@ def run(robots: int, hz: float, seconds: float, out: Path) -> int:
         for proc in reversed(procs):
             stop(proc)
     received: Counter[str] = Counter()
-    for key, _ in rrd.read_messages(out):
+    for key, _ in reader.read_messages(out):
         parts = key.split("/")
         received["robot/*/" + parts[2] if parts[0] == "robot" else key] += 1
     total_pub, total_rec = sum(published.values()), sum(received.values())
@@ -144,14 +145,14 @@ def run(robots: int, hz: float, seconds: float, out: Path) -> int:
 
 
 def lockstep(config: str, games: int, tmp: Path, lookahead: int = LOOKAHEAD_TICKS) -> int:
-    from swarm.launch import PlayOptions, play
+    from swarm_launch.launch import PlayOptions, play
 
     ratios = []
     for i in range(games):
         bare = play(PlayOptions(config=config, seed=1, lookahead=lookahead))
         out = tmp / f"game{i}.rrd"
         recorded = play(PlayOptions(config=config, seed=1, record=str(out), lookahead=lookahead))
-        ticks = sum(1 for key, _ in rrd.read_messages(out) if key == "clock")
+        ticks = sum(1 for key, _ in reader.read_messages(out) if key == "clock")
         ratio = recorded["realtime_factor"] / bare["realtime_factor"]
         ratios.append(ratio)
         print(f"game {config}: unrecorded x{bare['realtime_factor']:.1f}, recorded "

@@ -73,7 +73,7 @@ def codec_figures(n: int) -> None:
 
 
 def game_figures(robots: int, speed: float, config: str) -> None:
-    from swarm.launch import PlayOptions, play
+    from swarm_launch.launch import PlayOptions, play
 
     t0 = time.monotonic()
     s = play(PlayOptions(config=config, robots=robots, policy="fixed", mode="realtime",

@@ -52,11 +52,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from swarm import bus  # noqa: E402
 from swarm.agent import bus_keys  # noqa: E402
 from swarm.arena import load_game  # noqa: E402
-from swarm.host import free_port, wait_port  # noqa: E402
-from swarm.launch import Children, PlayOptions, comparable, play  # noqa: E402
+from swarm.localhost import free_port, wait_port  # noqa: E402
 from swarm.makegame import rooms_for, write_game  # noqa: E402
 from swarm.messages import Pose, RobotState, RobotTick, Tick, decode, encode  # noqa: E402
 from swarm.world import World, WorldOptions  # noqa: E402
+from swarm_launch.launch import Children, PlayOptions, comparable, play  # noqa: E402
 
 SESSION = "bench"
 DT_S = 0.1
@@ -204,7 +204,7 @@ def agent_memory_mb() -> tuple[float, float]:
     try:
         children.start("router", "router", ["router", "--listen", endpoint])
         wait_port(port)
-        agent = subprocess.Popen([sys.executable, "-m", "swarm.cli", "agent", "--id", "r1",
+        agent = subprocess.Popen([sys.executable, "-m", "clickswarm", "agent", "--id", "r1",
                                   "--connect", endpoint, "--session", SESSION], env=env, cwd=root)
         keys = bus.Keys(SESSION)
         with bus.open_session(bus.BusOptions(connect=(endpoint,), session=SESSION)) as session:

@@ -116,7 +116,7 @@ def j48_on_our_folds(arff: Path, folds: int = 10) -> float:
 def ours(arff: Path, folds: int = 10) -> Run:
     from miner.report import tree_arrays, tree_rules
     from miner.train import fit
-    from swarm.tree import CLASSES
+    from swarm.mined_tree import CLASSES
 
     X, y = read_arff(arff)
     start = time.perf_counter()

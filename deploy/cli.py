@@ -19,7 +19,7 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
 
 def run_deploy(args: argparse.Namespace) -> int:
     from deploy.export import export
-    from swarm.tree import MinedTree
+    from swarm.mined_tree import MinedTree
 
     tree = MinedTree.load(args.policy)
     result = export(tree, args.lang, origin=args.policy.name)

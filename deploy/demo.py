@@ -71,7 +71,7 @@ def say(line: str) -> None:
 def play_training(out: Path, games: int) -> list[Path]:
     """Record ``games`` games of A, C and D per persona; returns the recordings (the miner
     skips a game without operator clicks, with a warning)."""
-    from swarm.launch import PlayOptions, play
+    from swarm_launch.launch import PlayOptions, play
 
     runs = [(p, c, s) for p in PERSONAS for c in TRAINING_CONFIGS for s in range(1, games + 1)]
     files = []
@@ -114,7 +114,7 @@ def mine_players(files: list[Path], out: Path) -> dict[str, Path]:
 def deploy_policy(policy: Path, out: Path) -> tuple[Path, list[str]]:
     """Export as JSON, Python and C; returns the JSON file and the footprint lines."""
     from deploy.export import export
-    from swarm.tree import MinedTree
+    from swarm.mined_tree import MinedTree
 
     tree = MinedTree.load(policy)
     out.mkdir(parents=True, exist_ok=True)

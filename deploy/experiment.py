@@ -1,7 +1,7 @@
 """``clickswarm experiment``: compare collision-avoidance policies over many games (paper, 4-5).
 
 Every (condition, configuration, seed) is one lockstep game run through
-:func:`swarm.launch.play` (router, world and one process per robot): one after
+:func:`swarm_launch.launch.play` (router, world and one process per robot): one after
 another, ``--jobs N`` at once, or on a Dask cluster (:mod:`deploy.runner`). Each
 finished game is stored at once in ``games.jsonl`` (:mod:`deploy.store`), so
 ``--resume`` plays only the missing ones. The games' summaries go to ``games.csv`` and

@@ -16,7 +16,7 @@ from __future__ import annotations
 import json
 from dataclasses import dataclass
 
-from swarm.tree import LEAF, MinedTree, merge_uniform_subtrees, to_dict
+from swarm.mined_tree import LEAF, MinedTree, merge_uniform_subtrees, to_dict
 
 LANGS = ("json", "python", "c")
 C_FUNCTION = "clickswarm_mined_policy"

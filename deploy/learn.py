@@ -51,7 +51,7 @@ from miner.game import Game
 from miner.mine import load_game, mine_games
 from miner.report import Source
 from miner.vectors import Dataset, training_set
-from swarm.tree import MinedTree
+from swarm.mined_tree import MinedTree
 
 log = logging.getLogger(__name__)
 

@@ -1,7 +1,7 @@
 """Where an experiment's games are played: one after another, ``--jobs N`` at once on
 this host, or as tasks of a Dask cluster (``--dask ADDRESS``).
 
-A game is a :class:`GameTask` (what :func:`swarm.launch.play` needs, and the name of its
+A game is a :class:`GameTask` (what :func:`swarm_launch.launch.play` needs, and the name of its
 recording), and comes back as a :class:`Played` in the order games finish. A lockstep
 game is fixed by its seed, so where it was played does not change its summary.
 
@@ -10,7 +10,7 @@ game is fixed by its seed, so where it was played does not change its summary.
   ``PR_SET_PDEATHSIG``), each worker calling :func:`play_local` on its main thread. Not
   threads: ``play`` sets a SIGTERM handler (only the main thread may) and each game
   captures the launcher's stderr (one per process). Each game picks a free loopback
-  port for its bus (:func:`swarm.launch.own_bus`) and has a session of its own, so two
+  port for its bus (:func:`swarm_launch.launch.own_bus`) and has a session of its own, so two
   games never hear each other even if a port were reused between them.
 - ``--dask ADDRESS``: each game a task (:func:`play_remote`) that runs ``clickswarm play``
   as a subprocess on the worker's host (a Dask worker runs tasks on threads, in a
@@ -63,7 +63,7 @@ class Played:
 
 def play_local(task: GameTask, out: Path) -> Played:
     """Play the game in this process, recording to ``out/rrd``."""
-    from swarm.launch import PlayOptions, play
+    from swarm_launch.launch import PlayOptions, play
 
     rrd = out / "rrd" / task.rrd if task.rrd else None
     if rrd is not None:
@@ -110,7 +110,7 @@ def play_remote(task: GameTask) -> Played:
             paths[path] = str(Path(tmp) / f"policy{i}_{Path(path).name}")
             Path(paths[path]).write_bytes(content)
         rrd = Path(tmp) / "game.rrd" if task.rrd else None
-        argv = [sys.executable, "-m", "swarm.cli", "-q", "play", "--config", task.config,
+        argv = [sys.executable, "-m", "clickswarm", "-q", "play", "--config", task.config,
                 "--policy", _repoint(task.team, paths), "--seed", str(task.seed),
                 "--mode", "lockstep", "--max-sim-time", repr(task.max_sim_time_s),
                 "--session", task.session, "--json",
@@ -148,7 +148,7 @@ def games(tasks: Sequence[GameTask], out: Path, jobs: int = 1,
 
 
 def _in_pool(tasks: Sequence[GameTask], out: Path, jobs: int) -> Iterator[Played]:
-    from swarm.host import die_with_parent
+    from swarm.localhost import die_with_parent
 
     pool = ProcessPoolExecutor(min(jobs, len(tasks)), mp_context=mp.get_context("spawn"),
                                initializer=die_with_parent)

@@ -28,7 +28,7 @@ import numpy as np
 from sklearn.tree import DecisionTreeClassifier
 
 from miner.prune import MIN_LEAF, Arrays, assemble
-from swarm.tree import LEAF
+from swarm.mined_tree import LEAF
 
 EPS = 1e-6       # WEKA's Utils.eq / Utils.gr tolerance
 DISTINCT = 1e-5  # C45Split: two values closer than this are one value

@@ -3,7 +3,7 @@
 The paper's section 3.1: "The log file for any run can be used to reconstruct
 the state of the environment, at each timestep recorded." A recording is an
 iterable of ``(key, message)`` pairs in publication order (keys relative to the
-session prefix, as :func:`swarm.rrd.read_messages` yields them). This module
+session prefix, as :func:`swarm.recording.reader.read_messages` yields them). This module
 turns it into arrays: per tick and robot the pose, velocity, next waypoint and mode;
 the operator clicks, each assigned to the tick the operator was looking at; and
 the collision states, which the miner leaves out.

@@ -8,7 +8,7 @@ Tables 1 and 4 and Figs. 3 and 7. With ``by_operator`` the clicks are grouped by
 paper's human players #1 and #2 did. Fleet-wide commands (``fleet/cmd``) are not
 clicks on a robot and are left out.
 
-Recordings are .rrd files read by :func:`swarm.rrd.read_messages`, or
+Recordings are .rrd files read by :func:`swarm.recording.reader.read_messages`, or
 ``.jsonl`` message dumps (one ``{"key": ..., "message": {...}}`` per line; the
 type follows from the key), which tests and tools can write without the bus.
 """
@@ -45,7 +45,7 @@ class Mined:
 
 
 def read_recording(path: str | Path) -> Iterator[tuple[str, Message]]:
-    """``(key, message)`` pairs of a recording (.rrd via swarm.rrd, or .jsonl), each
+    """``(key, message)`` pairs of a recording (.rrd via swarm.recording.reader, or .jsonl), each
     robot state followed by the poses it carries on their own keys
     (:func:`swarm.messages.with_poses`)."""
     from swarm import messages
@@ -53,9 +53,9 @@ def read_recording(path: str | Path) -> Iterator[tuple[str, Message]]:
     path = Path(path)
     if str(path).endswith(".jsonl"):
         return messages.with_poses(read_jsonl(path))
-    from swarm import rrd
+    from swarm.recording import reader
 
-    return messages.with_poses(rrd.read_messages(path))
+    return messages.with_poses(reader.read_messages(path))
 
 
 def read_jsonl(path: Path) -> Iterator[tuple[str, Message]]:

@@ -28,7 +28,7 @@ from statistics import NormalDist
 import numpy as np
 from sklearn.tree import DecisionTreeClassifier
 
-from swarm.tree import LEAF
+from swarm.mined_tree import LEAF
 
 CONFIDENCE = 0.25
 MIN_LEAF = 2  # J48's -M

@@ -23,7 +23,7 @@ import numpy as np
 from miner.paper import FIXED_RANGE_CM, PLAYERS
 from miner.train import ALGORITHM, Result, Scores
 from miner.vectors import LABELLING, Dataset
-from swarm.tree import CLASSES, FORMAT, FORMAT_VERSION
+from swarm.mined_tree import CLASSES, FORMAT, FORMAT_VERSION
 
 
 @dataclass(frozen=True)

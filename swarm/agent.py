@@ -209,7 +209,7 @@ class Agent:
         self.waypoints: list[tuple[float, float]] = []
         self.others: dict[str, _Report] = {}  # the robots of the latest tick (RobotTick.others)
         self.lost: set[str] = set()
-        self.inbox: list[RightOfWay] = []
+        self.right_of_way: list[RightOfWay] = []
         self.commands: list[Command] = []
         self.operator_paused = False
         self.released = False  # an operator resume overrides the policy's pause (on_tick)
@@ -261,7 +261,7 @@ class Agent:
                 else state.pose
             others[state.robot] = _Report(pose, state, state.robot in self.lost)
         self.others = others
-        self.inbox.extend(r for r in msg.rows if r.other == self.id)
+        self.right_of_way.extend(r for r in msg.rows if r.other == self.id)
         self.commands.extend(msg.commands)
         if tick.mode == "lockstep" and tick.seq > 0:
             self._count_late(tick.seq - 1, sorted(
@@ -438,9 +438,9 @@ class Agent:
             vy_mps=here.vy_mps if here else 0.0,
             waypoint=self.waypoints[0] if self.waypoints and goal else None,
             goal=(goal.x_m, goal.y_m) if goal else None, remaining_m=self._remaining(),
-            others=self._neighbours(), inbox=tuple(self.inbox), grid=self.game.grid,
-            paused=self.paused, arena=self.game.arena)
-        self.inbox.clear()
+            others=self._neighbours(), right_of_way=tuple(self.right_of_way),
+            grid=self.game.grid, paused=self.paused, arena=self.game.arena)
+        self.right_of_way.clear()
         decision = self.policy.decide(obs)
         for msg in decision.send:
             self.out.append((self.keys.robot(self.id, "row"), msg))

@@ -45,9 +45,9 @@ from pathlib import Path
 
 # imported here, not at clean-up: an import that failed then (a broken tree) left every
 # namespace and process of a failed bench behind
-from swarm.host import stop_process, wait_for
+from swarm.localhost import stop_process, wait_for
 
-ROOT = Path(__file__).resolve().parents[1]  # where ``python -m swarm.cli`` finds this package
+ROOT = Path(__file__).resolve().parents[1]  # where ``python -m clickswarm`` finds this package
 PORT = 17447
 ROUTER_UP_S = 15.0  # a router's "listening on" line, at most this long after its start
 
@@ -128,7 +128,7 @@ class Hosts:
         ``ip netns exec`` execs the command, so the pid is the clickswarm process's."""
         with open(log, "w") as err:
             proc = subprocess.Popen(["ip", "netns", "exec", self.ns[host], sys.executable,
-                                     "-m", "swarm.cli", "-v", *argv], cwd=ROOT,
+                                     "-m", "clickswarm", "-v", *argv], cwd=ROOT,
                                     stdout=subprocess.DEVNULL, stderr=err, text=True)
         self.procs.append(proc)
         return proc

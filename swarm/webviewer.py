@@ -32,7 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import IO
 
-from swarm.host import die_with_parent, free_port, http_ok, listens, set_on_signals, wait_for
+from swarm.localhost import die_with_parent, free_port, http_ok, listens, set_on_signals, wait_for
 
 log = logging.getLogger(__name__)
 

@@ -19,7 +19,7 @@ from pathlib import Path
 import psutil
 import pytest
 
-from swarm.host import free_port, stop_process, wait_for, wait_port  # noqa: F401 - shared
+from swarm.localhost import free_port, stop_process, wait_for, wait_port  # noqa: F401 - shared
 
 # Ctrl-C tests send SIGINT to the processes they start. A test run started in the
 # background by a shell without job control ignores SIGINT, and so would every process
@@ -31,7 +31,7 @@ def exit_status_on(proc: subprocess.Popen, sig: int, timeout: float,
                    err: Lines | None = None) -> int:
     """Send ``sig`` to ``proc`` and return its exit status. If it is still running after
     ``timeout`` s, fail with what it was doing: the stacks its threads write on SIGUSR1
-    (every clickswarm process does, see ``swarm.cli``) as read by ``err``, the reader of
+    (every clickswarm process does, see ``swarm.commandline``) as read by ``err``, the reader of
     its stderr, and the state of each of its descendants."""
     proc.send_signal(sig)
     try:
@@ -55,9 +55,9 @@ def wait_matched(publisher, timeout_s: float = 10.0) -> None:
 
 
 def clickswarm(*args: str, **kwargs) -> subprocess.Popen:
-    """Start ``clickswarm ARGS`` as a child process (python -m swarm.cli)."""
+    """Start ``clickswarm ARGS`` as a child process (python -m clickswarm)."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    return subprocess.Popen([sys.executable, "-m", "swarm.cli", *args], env=env, **kwargs)
+    return subprocess.Popen([sys.executable, "-m", "clickswarm", *args], env=env, **kwargs)
 
 
 PR_SET_CHILD_SUBREAPER = 36
@@ -155,7 +155,7 @@ def router() -> Iterator[str]:
 
 def game(**kwargs):
     """Play one game through ``clickswarm play``'s launcher; returns its summary."""
-    from swarm.launch import PlayOptions, play
+    from swarm_launch.launch import PlayOptions, play
 
     return play(PlayOptions(**kwargs))
 

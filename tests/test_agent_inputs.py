@@ -17,9 +17,9 @@ from conftest import Relay
 from swarm import bus, messages
 from swarm.agent import Agent, AgentOptions
 from swarm.arena import TOP_SPEED_MPS, load_game
+from swarm.mined_tree import MinedTree
 from swarm.policies import Neighbour, Observation, make
 from swarm.policies.mined import MinedPolicy, tree_reach_m
-from swarm.tree import MinedTree
 from swarm.world import RELAY_MARGIN_M
 
 KEYS = bus.Keys()

@@ -18,8 +18,9 @@ from typing import Any
 
 import pytest
 
-from swarm import cli, rrd
+from clickswarm import cli
 from swarm import messages as m
+from swarm.recording import reader
 
 TYPES = {"pose": "geometry_msgs/msg/PoseStamped", "truth": "geometry_msgs/msg/PoseStamped",
          "path": "nav_msgs/msg/Path", "clock": "rosgraph_msgs/msg/Clock"}
@@ -45,12 +46,12 @@ def game(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, str]:
     tmp = tmp_path_factory.mktemp("bag")
     rec, bag = tmp / "intersect.rrd", tmp / "intersect.mcap"
     played = subprocess.run(
-        [sys.executable, "-m", "swarm.cli", "play", "--config", "intersect", "--policy",
+        [sys.executable, "-m", "clickswarm", "play", "--config", "intersect", "--policy",
          "fixed", "--operator", "scripted:ranger", "--max-sim-time", "20", "--record",
          str(rec), "--json"], capture_output=True, text=True, timeout=120)
     assert played.returncode == 0, played.stderr[-2000:]
     assert json.loads(played.stdout.splitlines()[-1])["mission_complete"] is True
-    exported = subprocess.run([sys.executable, "-m", "swarm.cli", "export", str(rec),
+    exported = subprocess.run([sys.executable, "-m", "clickswarm", "export", str(rec),
                                "--mcap", str(bag)], capture_output=True, text=True, timeout=60)
     assert exported.returncode == 0, exported.stderr[-2000:]
     return rec, bag, exported.stdout
@@ -58,10 +59,10 @@ def game(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Path, str]:
 
 @pytest.fixture(scope="module")
 def recorded(game: tuple[Path, Path, str]) -> dict[str, list[m.Message]]:
-    """The recording's messages by key, read through swarm.rrd (not through the export),
-    each state's pose also on its own keys (robot/<id>/pose and /truth)."""
+    """The recording's messages by key, read through swarm.recording.reader (not through the
+    export), each state's pose also on its own keys (robot/<id>/pose and /truth)."""
     by_key: dict[str, list[m.Message]] = defaultdict(list)
-    for key, msg in m.with_poses(rrd.read_messages(game[0])):
+    for key, msg in m.with_poses(reader.read_messages(game[0])):
         by_key[key].append(msg)
     for must in ("clock", "event", "robot/r1/pose", "robot/r1/truth", "robot/r1/path",
                  "robot/r1/state", "robot/r1/row", "robot/r2/cmd",

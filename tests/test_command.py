@@ -14,7 +14,7 @@ from collections.abc import Callable
 import pytest
 from conftest import GOLDEN, Lines, clickswarm, stop_process
 
-from swarm import bus, rrd
+from swarm import bus
 from swarm.command import (
     Awaiting,
     NoAnswer,
@@ -26,8 +26,9 @@ from swarm.command import (
     targets,
 )
 from swarm.messages import Command, Event, RobotState, Tick, decode, encode
+from swarm.recording import reader
 
-CLI = [sys.executable, "-m", "swarm.cli"]
+CLI = [sys.executable, "-m", "clickswarm"]
 KEYS = bus.Keys()
 
 
@@ -231,7 +232,7 @@ def test_commands_reach_a_running_game_and_its_recording(tmp_path):
     finally:
         stop_process(play)
 
-    recorded = list(rrd.read_messages(out))
+    recorded = list(reader.read_messages(out))
     ticks = {msg.t_s for _, msg in recorded if isinstance(msg, Tick)}
     sent = [(key, msg) for key, msg in recorded if isinstance(msg, Command)]
     assert [(key, c.op, c.robot, c.policy, c.issued_by) for key, c in sent] == [

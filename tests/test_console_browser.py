@@ -20,7 +20,7 @@ import pytest
 from conftest import free_port, launch_chromium, needs_chromium, stop_process, wait_port
 
 from swarm import bus
-from swarm.host import wait_for
+from swarm.localhost import wait_for
 from swarm.messages import Command, DropCounter, RobotState
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -33,7 +33,7 @@ pytestmark = needs_chromium
 
 
 def clickswarm(*args: str) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "swarm.cli", *args], env=ENV)
+    return subprocess.Popen([sys.executable, "-m", "clickswarm", *args], env=ENV)
 
 
 class Observer:

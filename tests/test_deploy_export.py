@@ -20,7 +20,7 @@ from miner.report import Source, policy_doc
 from miner.synth import game_stream
 from miner.train import fit
 from miner.vectors import training_set
-from swarm.tree import LEAF, MinedTree, merge_uniform_subtrees
+from swarm.mined_tree import LEAF, MinedTree, merge_uniform_subtrees
 
 SMALL_TREE = GOLDEN / "small_tree.json"  # hand-written: 11 nodes, a uniform subtree
 
@@ -170,7 +170,7 @@ def test_deploy_cli_writes_code_and_footprint(mined, tmp_path):
     policy = tmp_path / "policy.json"
     policy.write_text(json.dumps(policy_doc(result, ds, [Source("synth")], None)))
     out = tmp_path / "p.py"
-    proc = subprocess.run([sys.executable, "-m", "swarm.cli", "deploy", str(policy), "--lang",
+    proc = subprocess.run([sys.executable, "-m", "clickswarm", "deploy", str(policy), "--lang",
                            "python", "--out", str(out)], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert "nodes" in proc.stdout and "depth" in proc.stdout and "bytes of code" in proc.stdout
@@ -196,7 +196,7 @@ def test_bad_policy_file_names_the_problem(mined, tmp_path, edit, message):
     with pytest.raises(ValueError, match=f"policy file {path}") as err:
         MinedTree.load(path)
     assert message in str(err.value)
-    proc = subprocess.run([sys.executable, "-m", "swarm.cli", "deploy", str(path), "--lang", "c",
+    proc = subprocess.run([sys.executable, "-m", "clickswarm", "deploy", str(path), "--lang", "c",
                            "--out", str(tmp_path / "p.c")], capture_output=True, text=True)
     assert proc.returncode == 2
     assert len(proc.stderr.strip().splitlines()) == 1 and message in proc.stderr

@@ -37,7 +37,8 @@ OPERATOR = "scripted-ranger"
 PLACEHOLDERS = {"<id>": ROBOT, "<op>": OPERATOR}
 BUILD_TIMEOUT_S = 120
 ROBOT_ID = typing.get_args(messages.RobotId)[1].pattern
-SOURCES = ("swarm", "tracker", "operator/swarm_operator", "miner", "deploy")
+SOURCES = ("clickswarm", "swarm", "swarm_launch", "tracker", "operator/swarm_operator", "miner",
+           "deploy")
 
 
 # ---- the page's tables -------------------------------------------------------------------
@@ -253,7 +254,7 @@ def test_the_event_kinds_are_the_codes() -> None:
 
 
 def test_every_subcommand_is_on_the_design_page() -> None:
-    cli = ast.parse((ROOT / "swarm" / "cli.py").read_text())
+    cli = ast.parse((ROOT / "clickswarm" / "cli.py").read_text())
     modules = next(ast.literal_eval(node.value) for node in cli.body
                    if isinstance(node, ast.Assign)
                    and any(getattr(t, "id", "") == "COMMAND_MODULES" for t in node.targets))

@@ -29,7 +29,7 @@ PNG = b"\x89PNG\r\n\x1a\n"
 
 def run_cli(*args: str, timeout: float = 180.0) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    return subprocess.run([sys.executable, "-m", "swarm.cli", *args], env=env,
+    return subprocess.run([sys.executable, "-m", "clickswarm", *args], env=env,
                           capture_output=True, text=True, timeout=timeout, check=False)
 
 

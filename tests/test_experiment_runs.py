@@ -22,7 +22,7 @@ from deploy import runner
 from deploy.conditions import parse_conditions
 from deploy.experiment import Run, run_experiment
 from deploy.store import GAMES_JSONL
-from swarm.launch import comparable
+from swarm_launch.launch import comparable
 
 CONFIG = "intersect"
 SEED_BASE = 6  # seeds 6 and 7; 7 is the seed of the golden games (test_games_unchanged)
@@ -31,7 +31,7 @@ SEED_BASE = 6  # seeds 6 and 7; 7 is the seed of the golden games (test_games_un
 def run_cli(*args: str, timeout: float = 300.0, env: dict | None = None
             ) -> subprocess.CompletedProcess:
     env = dict(os.environ if env is None else env, PYTHONUNBUFFERED="1")
-    return subprocess.run([sys.executable, "-m", "swarm.cli", *args], env=env,
+    return subprocess.run([sys.executable, "-m", "clickswarm", *args], env=env,
                           capture_output=True, text=True, timeout=timeout, check=False)
 
 
@@ -116,7 +116,7 @@ def wait_for_records(out: Path, n: int, proc: subprocess.Popen, timeout_s: float
 
 def test_a_killed_run_resumed_gives_the_tables_of_a_run_in_one_go(sequential, tmp_path):
     out = tmp_path / "killed"
-    argv = [sys.executable, "-m", "swarm.cli", "experiment", "--policies", "fixed;ttc",
+    argv = [sys.executable, "-m", "clickswarm", "experiment", "--policies", "fixed;ttc",
             "--configs", CONFIG, "--games", "2", "--seed-base", str(SEED_BASE),
             "--no-record", "--out", str(out)]
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,

@@ -30,7 +30,7 @@ def test_lost_robot_points_are_reauctioned(router, sig):
     keys = bus.Keys()
     with bus.open_session(bus.BusOptions(connect=(router,))) as session:
         listen = Listener(session, keys, ["event", "robot/r2/state"])
-        proc = subprocess.Popen([sys.executable, "-m", "swarm.cli", "play", "--config", "A",
+        proc = subprocess.Popen([sys.executable, "-m", "clickswarm", "play", "--config", "A",
                                  "--policy", "fixed", "--seed", "2", "--router", router,
                                  "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                 text=True)

@@ -67,7 +67,7 @@ def test_paper_vector_is_the_papers():
 def test_unknown_feature_set_is_one_line_exit_2(tmp_path):
     with pytest.raises(ValueError, match="expected one of paper, relative"):
         feature_set("mine")
-    proc = subprocess.run([sys.executable, "-m", "swarm.cli", "mine", "--features", "mine",
+    proc = subprocess.run([sys.executable, "-m", "clickswarm", "mine", "--features", "mine",
                            "--out", str(tmp_path), str(tmp_path / "x.rrd")],
                           capture_output=True, text=True)
     assert proc.returncode == 2

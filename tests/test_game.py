@@ -16,7 +16,7 @@ import pytest
 from conftest import Lines, game, pid_alive, running
 
 from swarm import bus, messages
-from swarm.launch import comparable
+from swarm_launch.launch import comparable
 
 
 def test_config_a_visits_all_points_one_process_per_robot():
@@ -136,7 +136,7 @@ def _realtime_play(act) -> tuple[subprocess.Popen, dict[str, int], str]:
     is the game's router, and three agents) and its bus line, wait for the game's first
     tick on that bus (every agent has joined), then ``act(proc, pids)``; returns the
     process, the pids (once every one of them has exited, or 10 s) and its stderr."""
-    proc = subprocess.Popen([sys.executable, "-m", "swarm.cli", "play", "--config", "A",
+    proc = subprocess.Popen([sys.executable, "-m", "clickswarm", "play", "--config", "A",
                              "--mode", "realtime", "--max-sim-time", "60"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     err = Lines(proc.stderr)
@@ -185,7 +185,7 @@ def test_world_crash_stops_every_process():
     (["--operator", "scripted:nobody"], "--operator scripted:nobody"),  # before any process
 ])
 def test_bad_arguments_one_line_exit_2(argv, message):
-    r = subprocess.run([sys.executable, "-m", "swarm.cli", "play", *argv],
+    r = subprocess.run([sys.executable, "-m", "clickswarm", "play", *argv],
                        capture_output=True, text=True, timeout=30)
     assert r.returncode == 2
     assert message in r.stderr and len(r.stderr.strip().splitlines()) == 1, r.stderr

@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from conftest import GOLDEN, check_golden, game
 
-from swarm.launch import comparable
+from swarm_launch.launch import comparable
 
 MINED = GOLDEN / "games" / "ranger_policy.json"  # mined from scripted:ranger on A and D
 POLICIES = {"fixed": "fixed", "ttc": "ttc", "orca": "orca", "mined": f"mined:{MINED}"}

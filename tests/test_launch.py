@@ -17,9 +17,9 @@ from collections.abc import Iterator
 import pytest
 from conftest import Lines, free_port, stop_process
 
-from swarm.launch import PlayOptions, check
+from swarm_launch.launch import PlayOptions, check
 
-CLI = [sys.executable, "-m", "swarm.cli"]
+CLI = [sys.executable, "-m", "clickswarm"]
 
 
 @pytest.fixture(scope="module")
@@ -108,7 +108,7 @@ def test_a_zenoh_config_zenoh_cannot_read_is_one_line(tmp_path):
 
 
 def test_router_is_the_old_name_of_connect():
-    from swarm import cli
+    from clickswarm import cli
 
     for flag in ("--connect", "--router"):
         args = cli.build_parser("play").parse_args(["play", flag, "tcp/127.0.0.1:7447"])
@@ -132,7 +132,7 @@ def test_a_port_whose_last_connections_are_closing_is_free_as_the_server_finds_i
     not refuse the port."""
     import socket
 
-    from swarm.host import port_problem
+    from swarm.localhost import port_problem
 
     with socket.socket() as server:
         server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as aiohttp's
@@ -153,7 +153,7 @@ def test_a_port_whose_last_connections_are_closing_is_free_as_the_server_finds_i
 def test_a_port_below_1024_says_it_needs_root():
     import os
 
-    from swarm.host import port_problem
+    from swarm.localhost import port_problem
 
     if os.geteuid() == 0:
         pytest.skip("root may bind any port")

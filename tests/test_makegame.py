@@ -13,10 +13,10 @@ from collections import Counter
 import pytest
 from conftest import game
 
-from swarm import cli
+from clickswarm import cli
 from swarm.arena import CLEARANCE_M, load_arena, load_game
-from swarm.launch import comparable
 from swarm.makegame import SPACING_M, make_arena, make_game, most_robots
+from swarm_launch.launch import comparable
 
 
 def make(capsys, tmp_path, *flags: str, name: str = "g.toml") -> tuple[int, str]:

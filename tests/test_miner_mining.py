@@ -18,7 +18,7 @@ from miner.train import fit
 from miner.vectors import training_set
 from swarm.features import state_vector
 from swarm.messages import Command, Event, Pose, RobotState, Tick
-from swarm.tree import MinedTree
+from swarm.mined_tree import MinedTree
 
 GOLDEN = Path(__file__).parent / "golden"
 
@@ -166,7 +166,7 @@ def test_outputs_and_report_golden(persona_trees, tmp_path):
 
 
 def run_mine(*args):
-    return subprocess.run([sys.executable, "-m", "swarm.cli", "mine", *map(str, args)],
+    return subprocess.run([sys.executable, "-m", "clickswarm", "mine", *map(str, args)],
                           capture_output=True, text=True, timeout=120)
 
 
@@ -260,7 +260,7 @@ def test_cli_bad_input_is_one_line_naming_the_file(tmp_path, case):
     proc = run_mine(*args, "--out", tmp_path / "out")
     assert proc.returncode == 2
     lines = [ln for ln in proc.stderr.strip().splitlines() if "error" in ln]
-    assert len(lines) == 1, proc.stderr                   # (swarm.rrd may log a warning too)
+    assert len(lines) == 1, proc.stderr  # (swarm.recording.reader may log a warning too)
     assert proc.stderr.strip().splitlines()[-1] == lines[0]
     assert "Traceback" not in proc.stderr
     if case == "empty":

@@ -8,7 +8,7 @@ import subprocess
 
 from conftest import leftovers, pid_alive, processes
 
-from swarm.host import wait_for
+from swarm.localhost import wait_for
 
 
 def test_an_orphaned_grandchild_is_found_until_it_is_stopped():

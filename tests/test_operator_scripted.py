@@ -125,6 +125,6 @@ def _wait_alive(session, keys: bus.Keys, ident: str) -> bool:
 
 def test_operator_help_lists_the_personas() -> None:
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(ROOT / "operator"), str(ROOT)]))
-    out = subprocess.run([sys.executable, "-m", "swarm.cli", "operator", "--help"], env=env,
+    out = subprocess.run([sys.executable, "-m", "clickswarm", "operator", "--help"], env=env,
                          capture_output=True, text=True, timeout=60, check=True).stdout
     assert "scripted:ranger" in out and "scripted:header" in out

@@ -26,7 +26,7 @@ def console(router: str, port: int, *extra: str) -> subprocess.Popen:
     env = dict(os.environ, PYTHONUNBUFFERED="1",
                PYTHONPATH=os.pathsep.join([str(ROOT / "operator"), str(ROOT)]))
     return subprocess.Popen(
-        [sys.executable, "-m", "swarm.cli", "operator", "--port", str(port), "--connect",
+        [sys.executable, "-m", "clickswarm", "operator", "--port", str(port), "--connect",
          router, "--session", SESSION, "--config", "A", *extra],
         env=env, stdout=subprocess.PIPE, text=True)
 

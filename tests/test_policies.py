@@ -27,7 +27,7 @@ def tree_file(tmp_path_factory):
     from sklearn.tree import DecisionTreeClassifier
 
     from swarm.features import FEATURE_SETS
-    from swarm.tree import CLASSES, FORMAT, MinedTree
+    from swarm.mined_tree import CLASSES, FORMAT, MinedTree
 
     rng = np.random.default_rng(0)
     X = rng.uniform([0, -3.2, -12, -12, -100, -100], [200, 3.2, 12, 12, 100, 100], (400, 6))

@@ -12,9 +12,10 @@ from pathlib import Path
 import pytest
 from conftest import clickswarm, stop_process
 
-from swarm import bus, rrd
+from swarm import bus
 from swarm import messages as m
-from swarm.host import wait_for
+from swarm.localhost import wait_for
+from swarm.recording import reader
 from swarm.recording.recorder import NICE
 
 SESSION = "rectest"
@@ -96,13 +97,13 @@ def test_round_trip_every_message_type(router: str, tmp_path: Path) -> None:
     finally:
         stop_process(proc)
     assert "Traceback" not in proc.stderr.read()
-    got = list(rrd.read_messages(out))
+    got = list(reader.read_messages(out))
     assert len(got) == len(stream)
     assert [k for k, _ in got] == [k for k, _ in stream]
     assert got == stream
     # the exact bytes, not just equal values
-    assert [p for _, _, p in rrd.read_payloads(out)] == [m.encode(msg) for _, msg in stream]
-    alive = rrd.read_liveliness(out)
+    assert [p for _, _, p in reader.read_payloads(out)] == [m.encode(msg) for _, msg in stream]
+    alive = reader.read_liveliness(out)
     changes = [(a.role, a.ident, a.alive) for a in alive if a.role == "agent"]
     assert changes == [("agent", "r9", True), ("agent", "r9", False)]
     assert ("recorder", "recorder", True) in [(a.role, a.ident, a.alive) for a in alive]
@@ -114,7 +115,7 @@ def test_round_trip_every_message_type(router: str, tmp_path: Path) -> None:
     assert stats.returncode == 0, stats.stderr
     assert "chunk" in (stats.stdout + stats.stderr).lower()
 
-    inspect = subprocess.run([sys.executable, "-m", "swarm.cli", "inspect", str(out)],
+    inspect = subprocess.run([sys.executable, "-m", "clickswarm", "inspect", str(out)],
                              capture_output=True, text=True, timeout=60)
     assert inspect.returncode == 0, inspect.stderr
     text = inspect.stdout
@@ -164,7 +165,7 @@ def test_sigkill_loses_at_most_one_second_of_sim_time(router: str, tmp_path: Pat
     finally:
         stop_process(proc)
     assert proc.returncode == -signal.SIGKILL
-    ticks = [msg for _, msg in rrd.read_messages(out) if isinstance(msg, m.Tick)]
+    ticks = [msg for _, msg in reader.read_messages(out) if isinstance(msg, m.Tick)]
     assert ticks, "nothing recovered"
     assert ticks == published[:len(ticks)]  # nothing earlier is lost, in order
     lost_s = published[-1].t_s - ticks[-1].t_s
@@ -180,7 +181,7 @@ def test_bad_files_are_value_errors(tmp_path: Path, content: bytes | None) -> No
     if content is not None:
         path.write_bytes(content)
     with pytest.raises(ValueError, match=r"^recording .*bad\.rrd: "):
-        list(rrd.read_messages(path))
+        list(reader.read_messages(path))
 
 
 def test_truncated_tail_reads_complete_frames(router: str, tmp_path: Path) -> None:
@@ -201,19 +202,19 @@ def test_truncated_tail_reads_complete_frames(router: str, tmp_path: Path) -> No
             assert proc.wait(timeout=20) == 0
     finally:
         stop_process(proc)
-    whole = [msg for _, msg in rrd.read_messages(out)]
+    whole = [msg for _, msg in reader.read_messages(out)]
     assert len(whole) == 301
     data = out.read_bytes()
     cut = tmp_path / "cut.rrd"
     cut.write_bytes(data[:len(data) // 3])  # the footer (index) is the last ~40 %
-    part = [msg for _, msg in rrd.read_messages(cut)]
+    part = [msg for _, msg in reader.read_messages(cut)]
     assert 0 < len(part) < len(whole)
     assert part == whole[:len(part)]
 
 
 def test_cli_errors_and_replay_command(tmp_path: Path) -> None:
     env = dict(os.environ)
-    run = [sys.executable, "-m", "swarm.cli"]
+    run = [sys.executable, "-m", "clickswarm"]
     missing = subprocess.run([*run, "inspect", str(tmp_path / "none.rrd")], capture_output=True,
                              text=True, timeout=60, env=env)
     assert missing.returncode == 2
@@ -268,8 +269,8 @@ def test_sigterm_finalizes_and_a_missing_viewer_does_not_block(router: str,
             assert proc.wait(timeout=30) == 0
     finally:
         stop_process(proc)
-    assert rrd._complete_length(out) is None  # whole file, footer included
-    assert [msg for _, msg in rrd.read_messages(out)] == ticks
+    assert reader._complete_length(out) is None  # whole file, footer included
+    assert [msg for _, msg in reader.read_messages(out)] == ticks
 
 
 def arena_view_bounds(path: Path) -> dict[str, list[float]]:
@@ -360,7 +361,7 @@ def test_visuals_drawn_from_the_kept_messages(tmp_path: Path) -> None:
     r.flush()
     rec.disconnect()
 
-    assert list(rrd.read_messages(out)) == stream
+    assert list(reader.read_messages(out)) == stream
     assert column(out, "/robots/r1/pose", "Points2D:positions") == [[1.0, -1.0]] * 4
     assert column(out, "/robots/r1/truth", "Points2D:positions") == []  # the same point
     assert len(column(out, "/robots/r2/truth", "Points2D:positions")) == 4  # tracked

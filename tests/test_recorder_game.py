@@ -12,8 +12,9 @@ import pytest
 from conftest import clickswarm, free_port, stop_process, wait_port
 from test_recorder import wait_alive
 
-from swarm import bus, rrd
+from swarm import bus
 from swarm import messages as m
+from swarm.recording import reader
 
 SESSION = "recgame"
 
@@ -40,7 +41,7 @@ def test_record_a_lockstep_game(router: str, tmp_path: Path) -> None:
         for proc in reversed(procs):
             stop_process(proc)
     summary = json.loads(summary_file.read_text())
-    got = list(rrd.read_messages(out))
+    got = list(reader.read_messages(out))
     ticks = [msg for _, msg in got if isinstance(msg, m.Tick)]
     assert [t.seq for t in ticks] == list(range(ticks[0].seq, ticks[0].seq + len(ticks)))
     assert abs(ticks[-1].t_s - summary["sim_time_s"]) < 1e-6 + ticks[-1].dt_s
@@ -71,18 +72,18 @@ def test_play_streams_the_session_to_a_live_viewer(tmp_path: Path) -> None:
     try:
         wait_port(port)
         played = subprocess.run(
-            [sys.executable, "-m", "swarm.cli", "play", "--config", "intersect", "--policy",
+            [sys.executable, "-m", "clickswarm", "play", "--config", "intersect", "--policy",
              "fixed", "--record", str(out), "--viewer", f"rerun+http://127.0.0.1:{port}/proxy",
              "--json"], capture_output=True, text=True, timeout=120)
         assert played.returncode == 0, played.stderr[-2000:]
         assert json.loads(played.stdout.splitlines()[-1])["mission_complete"] is True
-        want = sorted(p[1:] for p in rrd.read_payloads(out))
+        want = sorted(p[1:] for p in reader.read_payloads(out))
         got: list = []
         deadline = time.monotonic() + 20
         while time.monotonic() < deadline and len(got) < len(want):
             time.sleep(0.5)
             try:
-                got = sorted(p[1:] for p in rrd.read_payloads(live))
+                got = sorted(p[1:] for p in reader.read_payloads(live))
             except ValueError:  # no file, or not a whole chunk in it yet
                 got = []
     finally:

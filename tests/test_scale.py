@@ -13,14 +13,14 @@ import time
 import pytest
 
 from swarm import bus, messages
-from swarm.host import wait_for
+from swarm.localhost import wait_for
 
 HEAVY = ("cv2", "matplotlib", "sklearn", "rerun", "aiohttp")
 
 
 @pytest.mark.parametrize("command", ["agent", "world", "router"])
 def test_a_game_process_loads_no_heavy_module(command):
-    code = ("import sys; from swarm import cli; cli.build_parser(cli._command(sys.argv[1:])); "
+    code = ("import sys; from clickswarm import cli; cli.build_parser(sys.argv[1]); "
             f"print(sorted({{m.split('.')[0] for m in sys.modules}} & set({HEAVY!r})))")
     out = subprocess.run([sys.executable, "-c", code, command], capture_output=True, text=True,
                          timeout=60, check=True).stdout
@@ -28,7 +28,7 @@ def test_a_game_process_loads_no_heavy_module(command):
 
 
 def test_every_command_is_still_there_without_a_known_one():
-    from swarm import cli
+    from clickswarm import cli
 
     names = set(cli.build_parser()._subparsers._group_actions[0].choices)  # type: ignore[union-attr]
     assert set(cli.COMMANDS) <= names and {"mine", "inspect", "echo", "demo"} <= names

@@ -20,7 +20,8 @@ from dataclasses import dataclass
 import pytest
 from conftest import Lines, clickswarm, free_port, stop_process, wait_for, wait_matched, wait_port
 
-from swarm import bus, messages, rrd
+from swarm import bus, messages
+from swarm.recording import reader
 
 
 def _config(path, **usrpwd) -> str:
@@ -209,7 +210,7 @@ REFUSED = "but refused the session: it asks for credentials (user/password or TL
 def _run(*args: str, timeout: float) -> subprocess.CompletedProcess:
     """``clickswarm ARGS`` to its end; zenoh's own log (RUST_LOG) off, so stderr is ours."""
     env = {k: v for k, v in os.environ.items() if k != "RUST_LOG"}
-    return subprocess.run([sys.executable, "-m", "swarm.cli", *args], capture_output=True,
+    return subprocess.run([sys.executable, "-m", "clickswarm", *args], capture_output=True,
                           text=True, timeout=timeout, env=env)
 
 
@@ -342,7 +343,7 @@ def test_play_with_a_bus_of_its_own_makes_the_world_a_router_of_that_file(tmp_pa
 
 
 def test_study_takes_the_bus_flags_of_play():
-    from swarm import cli
+    from clickswarm import cli
 
     args = cli.build_parser().parse_args(["study", "--player", "alice", "--connect",
                                           "tls/lab:7447", "--zenoh-config", "team.json5"])
@@ -370,7 +371,7 @@ def test_a_study_on_a_bus_that_asks_for_credentials_records_its_game(usrpwd_bus,
     assert "nothing mined" in said.rest()[-1]
     recording = out / "alice" / "intersect-1.rrd"
     assert line[1] == str(recording)
-    states = [m for _, m in rrd.read_messages(recording) if isinstance(m, messages.RobotState)]
+    states = [m for _, m in reader.read_messages(recording) if isinstance(m, messages.RobotState)]
     assert {s.robot for s in states} == {"r1", "r2"}
 
 

@@ -8,7 +8,8 @@ import sys
 from pathlib import Path
 
 import pytest
-from swarm_operator.study import Study
+
+from swarm_launch.study import Study
 
 SUMMARY = {"mission_complete": True, "sim_time_s": 10.5, "collisions": 1}
 
@@ -52,7 +53,7 @@ def test_the_games_go_ready_playing_ready_then_mining_and_done(tmp_path: Path) -
 ])
 def test_bad_flags_end_in_one_line_before_anything_starts(tmp_path: Path, args: list[str],
                                                           message: str) -> None:
-    run = subprocess.run([sys.executable, "-m", "swarm.cli", "study", *args, "--out",
+    run = subprocess.run([sys.executable, "-m", "clickswarm", "study", *args, "--out",
                           str(tmp_path / "s")], capture_output=True, text=True, timeout=60)
     assert run.returncode == 2, run.stderr
     lines = run.stderr.strip().splitlines()

@@ -21,8 +21,8 @@ import pytest
 from conftest import Lines, clickswarm, free_port, launch_chromium, needs_chromium, pid_alive
 from conftest import stop_process as stop
 
-from swarm import rrd
 from swarm.messages import Command
+from swarm.recording import reader
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAYER = "alice"
@@ -118,7 +118,7 @@ def test_a_players_two_game_study(tmp_path: Path) -> None:
     assert all(n >= 2 for n in made), f"clicks per game: {made}"
     assert report == out / PLAYER / "report.md" and PLAYER in report.read_text()
     for k, config in enumerate(CONFIGS, 1):
-        commands = [msg for _, msg in rrd.read_messages(out / PLAYER / f"{config}-{k}.rrd")
+        commands = [msg for _, msg in reader.read_messages(out / PLAYER / f"{config}-{k}.rrd")
                     if isinstance(msg, Command)]
         assert len(commands) == made[k - 1]
         assert {c.issued_by for c in commands} == {PLAYER}

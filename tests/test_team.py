@@ -14,11 +14,13 @@ import zenoh
 from conftest import clickswarm, stop_process
 from rosbags.typesys import Stores, get_typestore
 
-from swarm import bus, cli, team
-from swarm.launch import PlayOptions, check, options_of
+from clickswarm import cli
+from swarm import bus
+from swarm_launch import team
+from swarm_launch.launch import PlayOptions, check, options_of
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
-CLI = [sys.executable, "-m", "swarm.cli"]
+CLI = [sys.executable, "-m", "clickswarm"]
 TS = get_typestore(Stores.ROS2_JAZZY)
 DDC = ["--cmd-topic", "diff_drive_controller/cmd_vel",
        "--odom-topic", "diff_drive_controller/odom"]
@@ -30,7 +32,7 @@ def _options(*argv: str) -> PlayOptions:
 
 @pytest.mark.parametrize("name", ["sim_team", "turtlebot4_jazzy", "humble_team"])
 def test_every_example_loads_and_passes_plays_checks(name, monkeypatch):
-    import swarm.launch as launch
+    import swarm_launch.launch as launch
 
     monkeypatch.setattr(launch, "port_problem", lambda port: None)  # humble's console port
     o = _options("--team", str(EXAMPLES / f"{name}.toml"))

@@ -9,7 +9,7 @@ from conftest import clickswarm, stop_process
 
 from swarm import bus, messages
 from swarm.arena import load_arena
-from swarm.host import wait_for
+from swarm.localhost import wait_for
 from swarm.messages import Event, Pose, RobotState, TrackerStatus
 from tracker.camera import load_grid
 from tracker.pipeline import Pipeline

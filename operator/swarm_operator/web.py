@@ -9,7 +9,7 @@ the player's name in a study, ``t_s`` the latest world tick seen, ``view_t_s``
 the sim time of what the page showed), so the recorder logs them. WebSockets
 from another origin get 403.
 
-A study (``swarm_operator.study``) keeps one console up across a player's games:
+A study (``swarm_launch.study``) keeps one console up across a player's games:
 ``new_game`` starts the page over with the next game's arena, ``show_study``
 puts the player's name and "game k of N" on it, and the page's start button
 calls the study's ``on_start``. Those two run on the server's event loop

@@ -9,7 +9,7 @@
 Names that live elsewhere come through here too, so that one import serves a process:
 the key names (:mod:`swarm.keys`: no zenoh), the key-to-message table
 (:func:`swarm.messages.message_type`, beside the schemas) and the stop on SIGINT/SIGTERM
-(:mod:`swarm.host`, with this host's processes).
+(:mod:`swarm.localhost`, with this host's processes).
 """
 
 from swarm.bus.config import (
@@ -27,8 +27,8 @@ from swarm.bus.config import (
     probe_session,
 )
 from swarm.bus.pubsub import Inbox, Publishers, Reactor, alive_ids
-from swarm.host import set_on_signals, stop_on_signals
 from swarm.keys import RELAY, Keys
+from swarm.localhost import set_on_signals, stop_on_signals
 from swarm.messages import message_type
 
 __all__ = [

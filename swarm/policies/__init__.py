@@ -62,7 +62,7 @@ class Observation:
     goal: tuple[float, float] | None
     remaining_m: float
     others: Mapping[str, Neighbour]
-    inbox: tuple[RightOfWay, ...] = ()  # right-of-way messages addressed to this robot
+    right_of_way: tuple[RightOfWay, ...] = ()  # right-of-way messages addressed to this robot
     grid: Grid | None = None
     paused: bool = False  # was paused last tick
     arena: Arena | None = None  # the walls (the grid is them inflated by the planner's clearance)

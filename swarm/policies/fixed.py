@@ -75,7 +75,7 @@ class FixedRange:
             meeting = self.meetings.pop(other)
             if meeting.yielded:
                 send.append(self._message(obs, other, "clear", meeting.my_key))
-        claims = {m.robot: m for m in obs.inbox if m.kind == "claim"}
+        claims = {m.robot: m for m in obs.right_of_way if m.kind == "claim"}
         for other, n in near.items():
             if other not in self.meetings:
                 cost = alteration_cost(obs.grid, (obs.x_m, obs.y_m), obs.goal, (n.x_m, n.y_m)) \

@@ -41,9 +41,9 @@ from swarm.approach import closest_approach
 from swarm.arena import TOP_SPEED_MPS
 from swarm.auction import robot_order
 from swarm.features import HORIZON_S, Body
+from swarm.mined_tree import LEAF, MinedTree
 from swarm.neighbour import Neighbour
 from swarm.policies import Decision, Entry, Observation
-from swarm.tree import LEAF, MinedTree
 
 DWELL_S = 1.0
 GUARD_M = 0.25

@@ -6,7 +6,7 @@ A recording (docs/recording.md) holds two layers:
   ``payload`` of entity ``bus`` beside its relative ``key`` (``robot/r1/state``), on
   the ``arrival`` sequence timeline (the order the recorder received them), plus
   ``tick`` and ``sim_time``; liveliness changes as ``liveliness`` on ``bus/alive``
-  (key ``alive/<role>/<id>``). :mod:`swarm.rrd` reads them back (the miner and the
+  (key ``alive/<role>/<id>``). :mod:`swarm.recording.reader` reads them back (the miner and the
   MCAP export read nothing else);
 - visual, after Rerun's examples: the arena static, robots as points with a
   heading arrow coloured by mode, paths as line strips, the closest pair

@@ -37,6 +37,7 @@ import numpy as np
 from swarm import arena as arena_mod
 from swarm import bus, messages
 from swarm import messages as m
+from swarm.recording.reader import ALIVE_ENTITY, BUS_ENTITY, LIVELINESS, PAYLOAD
 from swarm.recording.rerun_log import (
     IDLE,
     TRUTH_COLOUR,
@@ -58,7 +59,6 @@ from swarm.recording.rerun_log import (
     open_stream,
     set_times,
 )
-from swarm.rrd import ALIVE_ENTITY, BUS_ENTITY, LIVELINESS, PAYLOAD
 
 log = logging.getLogger(__name__)
 

@@ -1,6 +1,6 @@
 """``clickswarm inspect`` and ``replay``: a finished recording, summed up or in the viewer.
 
-``inspect`` reads the bus messages back through :mod:`swarm.rrd` (the lossless layer,
+``inspect`` reads the bus messages back through :mod:`swarm.recording.reader` (the lossless layer,
 as the miner does) and prints what the game was: robots, sim duration, messages per
 key, commands, pauses, collisions, events. ``replay`` opens rerun's viewer on the file
 (``--web``: rerun's web viewer, served on loopback, for a host without a screen).
@@ -18,11 +18,11 @@ from swarm import messages as m
 
 
 def summary(path: str) -> str:
-    """A text summary of a recording, read back through :mod:`swarm.rrd`."""
-    from swarm import rrd
+    """A text summary of a recording, read back through :mod:`swarm.recording.reader`."""
+    from swarm.recording import reader
 
     tally = _Tally()
-    for key, msg in rrd.read_messages(path):
+    for key, msg in reader.read_messages(path):
         tally.add(key, msg)
     duration = tally.last if tally.first is not None else 0.0  # world time starts at 0
     lines = [f"recording {path}",
@@ -93,7 +93,7 @@ def _inspect(args: argparse.Namespace) -> int:
 
 def _replay(args: argparse.Namespace) -> int:
     from swarm import webviewer
-    from swarm.host import free_port
+    from swarm.localhost import free_port
 
     if not Path(args.file).is_file():
         raise ValueError(f"recording {args.file}: no such file")

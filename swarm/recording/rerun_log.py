@@ -6,7 +6,7 @@ keys (``robots/r1/pose`` for ``robot/r1/pose``), the arena is logged once, stati
 :func:`blueprint` lays the views out. Entities:
 
 - ``bus`` and ``bus/alive``: the lossless layer (:func:`log_raw`), read back by
-  :mod:`swarm.rrd`;
+  :mod:`swarm.recording.reader`;
 - ``arena/{walls,rooms,points,starts}``, static;
 - ``robots/<id>/pose`` (and ``robots/<id>/truth``): points with a heading arrow,
   coloured by mode (:func:`colour_of`); ``robots/<id>/path``: line strips;
@@ -31,7 +31,7 @@ import numpy as np
 
 from swarm import arena as arena_mod
 from swarm import messages as m
-from swarm.rrd import ARRIVAL, KEY
+from swarm.recording.reader import ARRIVAL, KEY
 
 log = logging.getLogger(__name__)
 

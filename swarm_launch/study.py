@@ -7,7 +7,7 @@ another, the configurations taken in turn from ``--configs``. One console stays
 up at one URL for the whole series (the page never reloads): it shows the
 player's name, "game k of N" and a start button, and each game starts when the
 player presses it. Every Command carries the player's name in ``issued_by``.
-Game k is played by the launcher (:func:`swarm.launch.play`) on a router the
+Game k is played by the launcher (:func:`swarm_launch.launch.play`) on a router the
 study keeps for all its games (or the one ``--connect`` names, joined with
 ``--zenoh-config`` as every process of the study is), and recorded to
 ``OUT/NAME/<config>-<k>.rrd``.
@@ -33,7 +33,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from swarm.host import wait_for
+from swarm.localhost import wait_for
 
 if TYPE_CHECKING:
     from swarm.bus import BusOptions
@@ -152,9 +152,10 @@ class _Console:
     """The console of the whole series, served on a thread of its own."""
 
     def __init__(self, study: Study, options: BusOptions, port: int) -> None:
+        from swarm_operator import web
+
         from swarm import bus
         from swarm.arena import load_game
-        from swarm_operator import web
 
         self.study = study
         self.lock = threading.Lock()
@@ -230,8 +231,8 @@ def main(study: Study, speed: float = 1.0, port: int = 8080, max_sim_time_s: flo
     all games; mine at the end. Every process opens its session with ``zenoh_config``."""
     from swarm import bus
     from swarm.arena import load_game
-    from swarm.host import free_port, wait_port
-    from swarm.launch import Children, PlayOptions, play
+    from swarm.localhost import free_port, wait_port
+    from swarm_launch.launch import Children, PlayOptions, play
 
     for config in set(study.configs):
         load_game(config)  # a bad name fails here, not after a game
@@ -304,7 +305,7 @@ def _study_command(args: argparse.Namespace) -> int:
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    from swarm.launch import add_join_arguments
+    from swarm_launch.launch import add_join_arguments
 
     p = sub.add_parser("study", help="a person's series of console games, recorded and mined",
                        description="Play a series of realtime games in the web console as "

@@ -12,7 +12,7 @@ frames the file (chunks, indexes, statistics, summary); rosbags' typestore for
 ROS 2 Jazzy serializes the messages to CDR and generates their definitions and
 type hashes.
 
-Every bus key in the recording (read with :mod:`swarm.rrd`) becomes one topic,
+Every bus key in the recording (read with :mod:`swarm.recording.reader`) becomes one topic,
 every message one bag message:
 
 ==================  ===============  ==========================================
@@ -52,7 +52,7 @@ from pathlib import Path as FilePath
 from typing import Any
 
 from swarm import messages as m
-from swarm import rrd
+from swarm.recording import reader
 
 log = logging.getLogger(__name__)
 
@@ -199,7 +199,7 @@ def export_mcap(recording: str | os.PathLike[str], out: str | os.PathLike[str]) 
         raise ValueError(f"--mcap {target}: expected a .mcap file name")
     if not target.parent.is_dir():
         raise ValueError(f"--mcap {target}: {target.parent} is not a directory")
-    items = list(m.with_poses(rrd.read_messages(source)))
+    items = list(m.with_poses(reader.read_messages(source)))
     if not items:
         raise ValueError(f"recording {source}: no bus messages; is it a clickswarm recording?")
     partial = target.with_name(target.name + ".part")

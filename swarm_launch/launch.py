@@ -36,15 +36,16 @@ from typing import Any
 
 import msgspec
 
-from swarm import bus, policies, ros2
+from swarm import bus, commandline, policies, ros2
 from swarm import options as opts
-from swarm import team as team_file
 from swarm.agent import AgentOptions
 from swarm.arena import load_game
-from swarm.host import die_with_parent, free_port, http_ok, port_problem, wait_for, wait_port
+from swarm.localhost import die_with_parent, free_port, http_ok, port_problem, wait_for, wait_port
 from swarm.options import add_arguments, argv_of, derive, opt, shared
 from swarm.ros2_robot import RobotOptions
 from swarm.world import WorldOptions, format_summary
+from swarm_launch import CHILDREN
+from swarm_launch import team as team_file
 
 log = logging.getLogger(__name__)
 
@@ -65,13 +66,11 @@ class _LastLine:
 
 
 def _child(argv: list[str], last_line: str | None = None, stdout: bool = True) -> None:
-    """Entry point of every child: die with the parent, then run the CLI; on an error exit,
-    leave the last line it wrote to stderr in the file ``last_line`` for the launcher.
-    Without ``stdout`` what it prints there is dropped (the world's summary: the
-    launcher prints its own)."""
+    """Entry point of every child: die with the parent, then run its subcommand (one of
+    :data:`swarm_launch.CHILDREN`); on an error exit, leave the last line it wrote to
+    stderr in the file ``last_line`` for the launcher. Without ``stdout`` what it prints
+    there is dropped (the world's summary: the launcher prints its own)."""
     die_with_parent()
-    from swarm import cli
-
     if not stdout:
         sys.stdout = open(os.devnull, "w")  # the process's own, until it ends
 
@@ -79,7 +78,7 @@ def _child(argv: list[str], last_line: str | None = None, stdout: bool = True) -
     sys.stderr = err  # type: ignore[assignment]
     code: int | str | None = 1
     try:
-        code = cli.main(argv)
+        code = commandline.main(argv, list(CHILDREN.values()), CHILDREN)
     except SystemExit as exc:  # argparse's usage errors
         code = exc.code
     except BaseException:
@@ -149,7 +148,7 @@ class Children:
 @dataclass(frozen=True)
 class PlayOptions:
     """One game as ``play`` runs it: each field is a ``play`` flag of the same name (and
-    a key of a team file, :mod:`swarm.team`); the defaults here are the only ones, and
+    a key of a team file, :mod:`swarm_launch.team`); the defaults here are the only ones, and
     the world's, agents' and stand-ins' options are made from them (:func:`derive`)."""
 
     config: str = shared(opts.CONFIG)

@@ -1,13 +1,11 @@
-"""The ``clickswarm`` command: one entry point, one subcommand per process or job.
+"""A command line of subcommands, each a module's: the runner under ``clickswarm`` and
+under each process ``play`` starts.
 
-Each module in ``COMMAND_MODULES`` has ``add_commands(subparsers)``, which adds
-its subcommands with ``set_defaults(func=...)``; ``func(args) -> int`` is the
-exit status. Errors a user can fix (bad file, bad flag, no router) end in one
-line on stderr and exit status 2, never a traceback.
-
-A process imports what it uses: for a subcommand named in ``COMMANDS`` only its
-module is loaded (an agent has no reason to map OpenCV); any other command line
-(``--help``, a command not in the table) loads every module of ``COMMAND_MODULES``.
+A command module has ``add_commands(subparsers)``, which adds its subcommands with
+``set_defaults(func=...)``; ``func(args) -> int`` is the exit status. Errors a user can fix
+(bad file, bad flag, no router) end in one line on stderr and exit status 2, never a
+traceback. ``-v``/``-q`` set the log level, before the subcommand or after it; log lines
+read ``clickswarm COMMAND: ...``.
 
 Every process writes the stack of each of its threads to stderr on SIGUSR1
 (``kill -USR1 PID``): what a process that seems stuck is doing, without stopping it.
@@ -22,44 +20,8 @@ import logging
 import re
 import signal
 import sys
+from collections.abc import Mapping, Sequence
 from typing import Any
-
-COMMAND_MODULES = [
-    "swarm.router",
-    "swarm.world",
-    "swarm.agent",
-    "swarm.ros2_robot",
-    "swarm.launch",
-    "swarm.tools",
-    "swarm.command",
-    "swarm.makegame",
-    "swarm_operator.cli",
-    "swarm_operator.study",
-    "swarm.recording.recorder",
-    "swarm.recording.replay",
-    "swarm.bag",
-    "miner.cli",
-    "deploy.cli",
-    "deploy.experiment",
-    "deploy.demo",
-    "deploy.learn",
-    "tracker.node",
-]
-
-
-# the processes a game starts many of, and their modules: loaded alone
-COMMANDS = {
-    "router": "swarm.router",
-    "world": "swarm.world",
-    "agent": "swarm.agent",
-    "ros2-robot": "swarm.ros2_robot",
-    "record": "swarm.recording.recorder",
-    "play": "swarm.launch",
-    "cmd": "swarm.command",
-    "operator": "swarm_operator.cli",
-    "tracker": "tracker.node",
-    "study": "swarm_operator.study",
-}
 
 
 class UserError(Exception):
@@ -74,14 +36,13 @@ def _add_verbosity(parser: argparse.ArgumentParser, default: Any) -> None:
                         help="less log output: warnings and errors only")
 
 
-def build_parser(command: str | None = None) -> argparse.ArgumentParser:
-    """The parser of every subcommand, or only of ``command`` when ``COMMANDS`` has it."""
+def build_parser(modules: Sequence[str]) -> argparse.ArgumentParser:
+    """The parser of the subcommands of ``modules``."""
     parser = argparse.ArgumentParser(
         prog="clickswarm",
         description="Teach a robot team collision avoidance from a human's clicks.")
     _add_verbosity(parser, 0)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    modules = [COMMANDS[command]] if command in COMMANDS else COMMAND_MODULES
     for name in modules:
         importlib.import_module(name).add_commands(sub)
     for subparser in sub.choices.values():
@@ -89,6 +50,12 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         # namespace over the top level's: SUPPRESS keeps an unused one from resetting it)
         _add_verbosity(subparser, argparse.SUPPRESS)
     return parser
+
+
+def parser_for(command: str | None, modules: Sequence[str],
+               alone: Mapping[str, str]) -> argparse.ArgumentParser:
+    """The parser of ``command`` alone when ``alone`` has it, else of every module's."""
+    return build_parser([alone[command]] if command in alone else modules)
 
 
 def _command(argv: list[str]) -> str | None:
@@ -125,10 +92,10 @@ def log_level(args: argparse.Namespace) -> int:
     return logging.WARNING if louder < 0 else logging.INFO if louder < 2 else logging.DEBUG
 
 
-def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    parser = build_parser(_command(argv))
-    args = parser.parse_args(argv)
+def main(argv: list[str], modules: Sequence[str], alone: Mapping[str, str]) -> int:
+    """Run the subcommand ``argv`` names: ``alone[command]``'s module only, when ``alone``
+    has the command, else every module of ``modules``; the exit status."""
+    args = parser_for(_command(argv), modules, alone).parse_args(argv)
     handler = logging.StreamHandler()
     handler.setFormatter(_Lines(args.command))
     logging.basicConfig(level=log_level(args), handlers=[handler])
@@ -143,7 +110,3 @@ def main(argv: list[str] | None = None) -> int:
     except (UserError, ValueError, OSError, ConnectionError) as exc:
         print(f"clickswarm {args.command}: error: {exc}", file=sys.stderr)
         return 2
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,0 +1,1 @@
+"""The ``clickswarm`` command: the top of the house, above every room it dispatches to."""

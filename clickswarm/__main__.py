@@ -1,0 +1,7 @@
+"""``python -m clickswarm``: the ``clickswarm`` command."""
+
+import sys
+
+from clickswarm.cli import main
+
+sys.exit(main())
