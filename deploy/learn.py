@@ -42,16 +42,17 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from deploy.runner import GameTask, Played, games
-from miner.game import Game
-from miner.mine import load_game, mine_games
-from miner.report import Source
-from miner.vectors import Dataset, training_set
 from swarm.mined_tree import MinedTree
+
+if TYPE_CHECKING:  # the miner (scikit-learn) is loaded when a loop runs, not for --help
+    from miner.game import Game
+    from miner.report import Source
+    from miner.vectors import Dataset
 
 log = logging.getLogger(__name__)
 
@@ -139,6 +140,8 @@ def play_games(o: LearnOptions, folder: Path, policy: str, seeds: Sequence[int],
             else:
                 raise RuntimeError(f"{tag}: game {t.config} seed {t.seed} failed: "
                                    f"{played.error}")
+    from miner.mine import load_game
+
     results = []
     for t in tasks:
         result = GameResult(t.config, t.seed, done[(t.config, t.seed)].summary or {})
@@ -192,6 +195,9 @@ def round_record(k: int, policy: str, results: list[GameResult], ds: Dataset,
 def learn(o: LearnOptions) -> list[dict[str, Any]]:
     """Run the rounds; write DIR/round-k/, rounds.json, learning.png (and
     evaluation.json with evaluation seeds); return the rounds' records."""
+    from miner.mine import mine_games
+    from miner.vectors import training_set
+
     o.out.mkdir(parents=True, exist_ok=True)
     rounds: list[dict[str, Any]] = []
     games_so_far: list[Game] = []
