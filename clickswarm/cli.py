@@ -38,6 +38,19 @@ COMMAND_MODULES = [
 ]
 
 
+# the subcommands as ``clickswarm --help`` lists them, under these headings (what each
+# does comes from its parser; one missing here is listed under "other commands")
+GROUPS = (
+    ("play", ("play", "study")),
+    ("recordings", ("record", "replay", "inspect", "export")),
+    ("policies: mine, deploy, compare", ("mine", "deploy", "experiment", "learn", "demo",
+                                         "make-game")),
+    ("the processes of a game (play starts them)", ("router", "world", "agent", "tracker",
+                                                    "operator", "ros2-robot")),
+    ("the bus of a running game", ("echo", "list", "cmd")),
+)
+
+
 # the subcommands loaded alone: the processes a game starts many of, and these
 COMMANDS = {
     **CHILDREN,
@@ -49,11 +62,12 @@ COMMANDS = {
 
 def build_parser(command: str | None = None) -> argparse.ArgumentParser:
     """The parser of every subcommand, or only of ``command`` when ``COMMANDS`` has it."""
-    return commandline.parser_for(command, COMMAND_MODULES, COMMANDS)
+    return commandline.parser_for(command, COMMAND_MODULES, COMMANDS, GROUPS)
 
 
 def main(argv: list[str] | None = None) -> int:
-    return commandline.main(sys.argv[1:] if argv is None else argv, COMMAND_MODULES, COMMANDS)
+    return commandline.main(sys.argv[1:] if argv is None else argv, COMMAND_MODULES, COMMANDS,
+                            GROUPS)
 
 
 if __name__ == "__main__":

@@ -5,16 +5,24 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from swarm import commandline
+
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser(
-        "deploy", help="export a mined policy as dependency-free code",
-        description="Write the mined decision tree as nested if/else code (Python or C) or as "
-                    "a minimal JSON policy, and print its footprint.")
-    p.add_argument("policy", type=Path, help="policy.json written by `clickswarm mine`")
-    p.add_argument("--lang", choices=("json", "python", "c"), default="json")
-    p.add_argument("--out", type=Path, required=True, help="file to write")
-    p.set_defaults(func=run_deploy)
+    p = commandline.add_command(
+        subparsers, "deploy", summary="export a mined policy as dependency-free code",
+        description="""
+            Write the mined decision tree as nested if/else code (Python or C) or as a minimal
+            JSON policy, and print its footprint.""",
+        examples=["clickswarm deploy mined/policy.json --lang c --out policy.c",
+                  "clickswarm deploy mined/policy.json --out deployed.json"],
+        func=run_deploy)
+    p.add_argument("policy", type=Path, metavar="POLICY.json",
+                   help="policy.json written by `clickswarm mine`")
+    p.add_argument("--lang", choices=("json", "python", "c"), default="json",
+                   help="what to write: a minimal JSON policy (play --policy mined:FILE takes "
+                   "it), or the tree as Python or C code")
+    p.add_argument("--out", type=Path, required=True, metavar="FILE", help="file to write")
 
 
 def run_deploy(args: argparse.Namespace) -> int:

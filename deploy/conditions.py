@@ -32,7 +32,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from swarm.policies import PARAM_SEP, is_team
+from swarm.policies import PARAM_SEP, expand_team, is_team
 
 DEFAULT_CONFIGS = ("A", "C", "D", "intersect", "close")
 TEST_CASES = ("intersect", "close")  # the paper's Fig. 5 and Table 3
@@ -74,22 +74,9 @@ class Condition:
         return self.configs is None or config in self.configs
 
     def team(self, robots: Sequence[str]) -> str:
-        """The spec as ``clickswarm play --policy`` takes it, for these robots."""
-        if self.spec.startswith(PLAYER):
-            return "none"
-        if not is_team(self.spec):
-            return self.spec
-        named, default = [], None
-        for part in self.spec.split(","):
-            robot, _, policy = part.partition("=")
-            if robot.strip() == "*":
-                default = policy.strip()
-            else:
-                named.append((robot.strip(), policy.strip()))
-        given = {r for r, _ in named}
-        if default is not None:
-            named += [(r, default) for r in robots if r not in given]
-        return ",".join(f"{r}={p}" for r, p in named)
+        """The spec as ``clickswarm play --policy`` takes it, ``*=POLICY`` spelled out for
+        these robots (each game's record names every robot's policy)."""
+        return "none" if self.spec.startswith(PLAYER) else expand_team(self.spec, robots)
 
 
 def policy_kind(policy: str) -> str:

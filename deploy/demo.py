@@ -42,6 +42,7 @@ from deploy.conditions import Condition
 from deploy.experiment import ExperimentResult, run_experiment
 from deploy.plots import COMPARISON_PNG
 from deploy.tables import Fidelity, fidelity
+from swarm import commandline
 from swarm.progress import Progress
 
 log = logging.getLogger(__name__)
@@ -244,16 +245,18 @@ def run_demo(out: Path, plan: DemoPlan) -> int:
 
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser(
-        "demo", help="from nothing: train, mine, deploy and compare (make demo)",
-        description="Play training games with two scripted players, mine one policy each, "
-                    "deploy the first as JSON/Python/C, compare fixed, mined, one-of-each, "
-                    "ttc and the first player over A, C, D, intersect and close on unseen "
-                    "seeds, measure each player's fidelity to its mined policy, print a short "
-                    "summary and write a report folder with the full tables.")
-    p.add_argument("--out", type=Path, default=Path("report"), help="report folder "
-                   "(default ./report)")
+    p = commandline.add_command(
+        subparsers, "demo", summary="from nothing: train, mine, deploy and compare (make demo)",
+        description="""
+            Play training games with two scripted players, mine one policy each, deploy the
+            first as JSON/Python/C, compare fixed, mined, one-of-each, ttc and the first player
+            over A, C, D, intersect and close on unseen seeds, measure each player's fidelity to
+            its mined policy, print a short summary and write a report folder with the full
+            tables.""",
+        examples=["clickswarm demo --quick --out report", "clickswarm demo"],
+        func=lambda args: run_demo(args.out, QUICK if args.quick else FULL))
+    p.add_argument("--out", type=Path, default=Path("report"), metavar="DIR",
+                   help="report folder")
     p.add_argument("--quick", action="store_true",
                    help=f"fewer games ({QUICK.training_games} training per player and "
                    f"configuration, {QUICK.comparison_games} per comparison cell)")
-    p.set_defaults(func=lambda args: run_demo(args.out, QUICK if args.quick else FULL))

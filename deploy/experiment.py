@@ -44,6 +44,7 @@ from deploy.plots import COMPARISON_PNG, comparison_figure, plot_config, sweep_f
 from deploy.runner import GameTask, Played
 from deploy.store import GAMES_JSONL, GameStore, Key, policy_of
 from deploy.tables import CORE_COLUMNS, tables_markdown, team_row
+from swarm import commandline
 
 log = logging.getLogger(__name__)
 
@@ -287,37 +288,41 @@ def parse_number(flag: str, text: str, kind: type = int, minimum: float | None =
 
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser(
-        "experiment", help="compare policies over many lockstep games (Tables 2-3, Figs. 4, 6)",
-        description="Run every condition on every configuration for --games seeds, in lockstep "
-                    "with one process per robot, and write games.jsonl (each game as it "
-                    "ends), games.csv, games.json, tables.md, comparison.png, "
-                    "trajectories_<config>.png, sweep_*.png and rrd/*.rrd into --out. Exit "
-                    "status 1 when a game failed (the others are in the tables; --resume "
-                    "plays it again).")
+    p = commandline.add_command(
+        subparsers, "experiment",
+        summary="compare policies over many lockstep games (Tables 2-3, Figs. 4, 6)",
+        description="""
+            Run every condition on every configuration for --games seeds, in lockstep with one
+            process per robot, and write games.jsonl (each game as it ends), games.csv,
+            games.json, tables.md, comparison.png, trajectories_<config>.png, sweep_*.png and
+            rrd/*.rrd into --out. Exit status 1 when a game failed (the others are in the
+            tables; --resume plays it again).""",
+        examples=["clickswarm experiment --policies 'fixed;ttc;mined:policy.json' --out results",
+                  "clickswarm experiment --policies 'fixed:range_cm=25,35' --games 5 "
+                  "--out sweep"],
+        func=run_experiment_command)
     p.add_argument("--policies", required=True, metavar="SPEC[;SPEC...]",
                    help="conditions, ';'-separated; each a team spec (fixed, ttc, mined:FILE, "
                    "r1=mined:FILE,*=fixed, with parameters fixed:range_cm=25) or a player "
                    "(player:scripted:NAME, player:FILE.rrd,...), optionally labelled "
                    "LABEL:=SPEC; a list of values, fixed:range_cm=25,35,45, is one condition "
                    "per value (a sweep)")
-    p.add_argument("--configs", default=",".join(DEFAULT_CONFIGS),
-                   help="comma-separated configurations (default A,C,D,intersect,close)")
-    p.add_argument("--games", default="15", help="games (seeds) per condition and "
-                   "configuration (default 15)")
-    p.add_argument("--out", type=Path, required=True, help="output folder")
-    p.add_argument("--seed-base", default="1", help="first seed (default 1)")
+    p.add_argument("--configs", default=",".join(DEFAULT_CONFIGS), metavar="CONFIG[,CONFIG...]",
+                   help="comma-separated configurations")
+    p.add_argument("--games", default="15", metavar="N",
+                   help="games (seeds) per condition and configuration")
+    p.add_argument("--out", type=Path, required=True, metavar="DIR", help="output folder")
+    p.add_argument("--seed-base", default="1", metavar="SEED", help="first seed")
     p.add_argument("--record", action=argparse.BooleanOptionalAction, default=True,
-                   help="keep a .rrd per game in OUT/rrd/ (default on; without it only the "
-                   "first game per cell is, for the plots)")
-    p.add_argument("--max-sim-time", default="600",
-                   help="end a game at S sim s (default 600)")
+                   help="keep a .rrd per game in OUT/rrd/ (without it only the first game per "
+                   "cell is, for the plots)")
+    p.add_argument("--max-sim-time", default="600", metavar="S",
+                   help="end a game at this sim time, s")
     p.add_argument("--paper-conditions", action=argparse.BooleanOptionalAction, default=True,
                    help="add the conditions the paper's Tables 2 and 3 need and --policies "
                    "lacks: r1 alone on a player's mined policy, one of each on intersect and "
-                   "close (default on)")
-    p.add_argument("--jobs", default="1", metavar="N",
-                   help="play N games at once on this host (default 1)")
+                   "close")
+    p.add_argument("--jobs", default="1", metavar="N", help="play N games at once on this host")
     p.add_argument("--dask", metavar="ADDRESS",
                    help="play each game as a task of the Dask scheduler at ADDRESS "
                    "(tcp://HOST:8786; its workers need clickswarm; pip install "
@@ -326,7 +331,6 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
                    help=f"keep the games OUT/{GAMES_JSONL} holds (played with the same policy "
                    "files and --max-sim-time) and play only the others; without it the run "
                    "starts anew")
-    p.set_defaults(func=run_experiment_command)
 
 
 def run_experiment_command(args: argparse.Namespace) -> int:

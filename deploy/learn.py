@@ -47,6 +47,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from deploy.runner import GameTask, Played, games
+from swarm import commandline
 from swarm.mined_tree import MinedTree
 
 if TYPE_CHECKING:  # the miner (scikit-learn) is loaded when a loop runs, not for --help
@@ -320,20 +321,32 @@ def _command(args: argparse.Namespace) -> int:
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("learn", help="the correction loop (DAgger): a scripted player "
-                       "corrects the tree mined from it, round by round")
+    p = commandline.add_command(
+        sub, "learn", summary="the correction loop (DAgger): a scripted player corrects the "
+        "tree mined from it, round by round",
+        description="""
+            DAgger with a scripted expert: round 1 is free play, recorded; after each round the
+            tree is mined from all of the player's games so far, and the next round runs that
+            tree while the player corrects it (pauses it would make, releases of robots it would
+            let go). Each round's figures go to DIR/rounds.json and DIR/learning.png; with
+            --eval-seeds the last tree alone and the player's own play are compared in
+            DIR/evaluation.json. Games are lockstep: the same seeds, the same files.""",
+        examples=["clickswarm learn --player scripted:ranger --out learn",
+                  "clickswarm learn --player scripted:ranger --rounds 3 --out learn3"],
+        func=_command)
     p.add_argument("--player", required=True, metavar="scripted:NAME",
                    help="the expert: a scripted player")
-    p.add_argument("--rounds", type=int, default=6, help="rounds, the first free play")
-    p.add_argument("--configs", default=",".join(DEFAULT_CONFIGS),
+    p.add_argument("--rounds", type=int, default=6, metavar="N",
+                   help="rounds, the first free play")
+    p.add_argument("--configs", default=",".join(DEFAULT_CONFIGS), metavar="CONFIG[,CONFIG...]",
                    help="game configurations every round plays")
-    p.add_argument("--seeds", default=",".join(map(str, DEFAULT_SEEDS)),
+    p.add_argument("--seeds", default=",".join(map(str, DEFAULT_SEEDS)), metavar="SEED[,SEED...]",
                    help="seeds every round plays")
     p.add_argument("--eval-seeds", default=",".join(map(str, DEFAULT_EVAL_SEEDS)),
+                   metavar="SEED[,SEED...]|none",
                    help="after the last round, the tree alone and the player's own play on "
                    "these seeds (none: no evaluation)")
     p.add_argument("--out", required=True, metavar="DIR", help="where the rounds go")
     p.add_argument("--max-sim-time", type=float, default=600.0, metavar="S",
                    help="end each game at this sim time, s")
-    p.add_argument("--jobs", type=int, default=1, help="games at once on this host")
-    p.set_defaults(func=_command)
+    p.add_argument("--jobs", type=int, default=1, metavar="N", help="games at once on this host")

@@ -7,23 +7,28 @@ import sys
 import time
 from pathlib import Path
 
+from swarm import commandline
+
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser(
-        "mine", help="mine recorded games into a decision-tree policy",
-        description="Rebuild every tick of the recorded games, make the balanced state vectors, "
-                    "train a C4.5 (WEKA J48) decision tree and write policy.json, report.md, "
-                    "range.png and train.arff into --out.")
+    p = commandline.add_command(
+        subparsers, "mine", summary="mine recorded games into a decision-tree policy",
+        description="""
+            Rebuild every tick of the recorded games, make the balanced state vectors, train a
+            C4.5 (WEKA J48) decision tree and write policy.json, report.md, range.png and
+            train.arff into --out.""",
+        examples=["clickswarm mine study/alice/*.rrd --out mined",
+                  "clickswarm mine study/*/*.rrd --by-operator --out mined"],
+        func=run_mine)
     p.add_argument("files", nargs="*", metavar="FILE.rrd", help="recordings (.rrd or .jsonl)")
-    p.add_argument("--out", required=True, type=Path, help="output folder")
+    p.add_argument("--out", required=True, type=Path, metavar="DIR", help="output folder")
     p.add_argument("--by-operator", action="store_true",
                    help="one policy per operator (Command.issued_by), in OUT/<operator>/")
-    p.add_argument("--folds", type=int, default=10, help="cross-validation folds (default 10)")
-    p.add_argument("--features", default="paper",
-                   help="state vector: paper (the paper's six features, default) or relative "
+    p.add_argument("--folds", type=int, default=10, metavar="K", help="cross-validation folds")
+    p.add_argument("--features", default="paper", metavar="paper|relative",
+                   help="state vector: paper (the paper's six features) or relative "
                         "(bearing to the other robot from this one's heading, closing speed, "
                         "time and distance of closest approach, the other's mode)")
-    p.set_defaults(func=run_mine)
 
 
 def run_mine(args: argparse.Namespace) -> int:

@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from swarm import bus, policies, ros2
+from swarm import bus, commandline, policies, ros2
 from swarm.arena import REACHED_M, GameConfig, load_game
 from swarm.auction import Bidder
 from swarm.drive import (
@@ -134,7 +134,8 @@ class AgentOptions:
                      metavar="sim|ros2:NAMESPACE")
     ros2_wire: str = opt("rmw_zenoh", "ROS 2 on zenoh: rmw_zenoh's keys, or "
                          "zenoh-bridge-ros2dds's", choices=ros2.WIRES)
-    ros2_domain: int | None = opt(None, "ROS domain id (default: ROS_DOMAIN_ID, else 0)")
+    ros2_domain: int | None = opt(None, "ROS domain id (default: ROS_DOMAIN_ID, else 0)",
+                                  metavar="ID")
     odom_origin: str | None = opt(None, "arena pose (m, m, rad) of the robot's odom frame "
                                   "(default: its start place)", metavar="X,Y,YAW")
     cmd_topic: str = opt("cmd_vel", "the base's command topic, relative to its namespace or "
@@ -648,7 +649,16 @@ def main(options: AgentOptions, bus_options: bus.BusOptions,
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("agent", help="run one robot (simulated or a ROS 2 base) in a game")
+    p = commandline.add_command(
+        sub, "agent", summary="run one robot (simulated or a ROS 2 base) in a game",
+        description="""
+            One robot, one process: each tick it takes the world's tick, lets its
+            collision-avoidance policy decide go or pause, drives toward its next waypoint and
+            publishes its state; between games it bids for interest points. It drives a
+            simulated body, or a ROS 2 base with --drive ros2:NAMESPACE (realtime games only).
+            clickswarm play starts one per robot.""",
+        examples=["clickswarm agent --id r1 --config A --policy fixed",
+                  "clickswarm agent --id r1 --drive ros2:/tb1 --connect tcp/10.0.0.5:7447"],
+        func=lambda a: main(from_args(AgentOptions, a), bus.BusOptions.from_args(a)))
     add_arguments(p, AgentOptions)
     bus.add_bus_arguments(p)
-    p.set_defaults(func=lambda a: main(from_args(AgentOptions, a), bus.BusOptions.from_args(a)))

@@ -15,7 +15,7 @@ import sys
 import time
 from collections import Counter
 
-from swarm import bus
+from swarm import bus, commandline
 from swarm.messages import DropCounter, to_dict
 
 
@@ -81,17 +81,31 @@ def list_bus(options: bus.BusOptions, duration_s: float, as_json: bool) -> int:
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("echo", help="print the messages on keys matching KEY_EXPR")
+    p = commandline.add_command(
+        sub, "echo", summary="print the messages on keys matching KEY_EXPR",
+        description="""
+            Print every message whose key matches KEY_EXPR, decoded, one a line, as ros2 topic
+            echo does; until Ctrl-C, --count or --duration.""",
+        examples=["clickswarm echo 'robot/*/state' --connect tcp/127.0.0.1:7447",
+                  "clickswarm echo event --json --count 1 --connect tcp/127.0.0.1:7447"],
+        func=lambda a: echo(bus.BusOptions.from_args(a), a.key_expr, a.json, a.count,
+                            a.duration))
     p.add_argument("key_expr", metavar="KEY_EXPR",
-                   help="e.g. 'robot/*/state', 'event', '**' (relative to the session)")
+                   help="e.g. 'robot/*/state', 'event', '**': relative to the session, unless "
+                   "it starts with clickswarm/")
     p.add_argument("--json", action="store_true", help="one JSON object per line")
-    p.add_argument("--count", type=int, help="stop after N messages")
-    p.add_argument("--duration", type=float, help="stop after S seconds")
+    p.add_argument("--count", type=int, metavar="N", help="stop after N messages")
+    p.add_argument("--duration", type=float, metavar="S", help="stop after S s")
     bus.add_bus_arguments(p)
-    p.set_defaults(func=lambda a: echo(bus.BusOptions.from_args(a), a.key_expr, a.json,
-                                       a.count, a.duration))
-    p = sub.add_parser("list", help="show who is alive and which keys carry traffic")
-    p.add_argument("--duration", type=float, default=2.0, help="traffic window in seconds")
+    p = commandline.add_command(
+        sub, "list", summary="show who is alive and which keys carry traffic",
+        description="""
+            List the processes alive on the bus (their liveliness tokens) and the keys that
+            carried messages in a short window, with counts and rates.""",
+        examples=["clickswarm list --connect tcp/127.0.0.1:7447",
+                  "clickswarm list --duration 5 --json --connect tcp/127.0.0.1:7447"],
+        func=lambda a: list_bus(bus.BusOptions.from_args(a), a.duration, a.json))
+    p.add_argument("--duration", type=float, default=2.0, metavar="S",
+                   help="the window the traffic is counted over, s")
     p.add_argument("--json", action="store_true", help="one JSON object")
     bus.add_bus_arguments(p)
-    p.set_defaults(func=lambda a: list_bus(bus.BusOptions.from_args(a), a.duration, a.json))

@@ -35,7 +35,7 @@ from typing import Literal, get_args
 
 import zenoh
 
-from swarm import bus, policies
+from swarm import bus, commandline, policies
 from swarm.messages import Command, DropCounter, Name, RobotId, RobotState, Tick, encode
 
 Op = Literal["pause", "resume", "set_policy"]
@@ -297,11 +297,15 @@ def run(args: argparse.Namespace) -> int:
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "cmd", help="pause, resume or set the policy of robots in a running game",
-        description="Send the web console's commands to a running game from a shell "
-                    "(cmd pause r1, cmd resume all, cmd set-policy r2 ttc) and wait until "
-                    f"each robot's state shows it (exit 0), or {WAIT_S:g} s (exit 1).")
+    p = commandline.add_command(
+        sub, "cmd", summary="pause, resume or set the policy of robots in a running game",
+        description=f"""
+            Send the web console's commands to a running game from a shell (cmd pause r1,
+            cmd resume all, cmd set-policy r2 ttc) and wait until each robot's state shows it
+            (exit 0), or {WAIT_S:g} s (exit 1).""",
+        examples=["clickswarm cmd pause r1 --connect tcp/127.0.0.1:41234",
+                  f"clickswarm cmd set-policy {FLEET} fixed:range_cm=25 --as alice"],
+        func=run)
     p.add_argument("op", choices=list(OPS), metavar="OP",
                    help="pause, resume (robots paused by an operator) or set-policy")
     p.add_argument("robot", metavar="ROBOT",
@@ -310,9 +314,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    help="set-policy: none, fixed, ttc, orca or mined:FILE[@toggle], with "
                         "parameters fixed:range_cm=25 (as play --policy)")
     p.add_argument("--as", dest="issued_by", default=ISSUED_BY, metavar="NAME",
-                   help=f"who issues the command (Command.issued_by; default {ISSUED_BY})")
+                   help="who issues the command (Command.issued_by)")
     p.add_argument("--timeout", type=float, default=WAIT_S, metavar="S",
-                   help=f"how long to wait for the clock, then for the states (default "
-                        f"{WAIT_S:g} s)")
+                   help="how long to wait for the clock, then for the states, s")
     bus.add_bus_arguments(p)
-    p.set_defaults(func=run)

@@ -36,6 +36,7 @@ from pathlib import Path
 
 import numpy as np
 
+from swarm import commandline
 from swarm.arena import (
     CLEARANCE_M,
     Arena,
@@ -253,19 +254,21 @@ def main(robots: int, rooms: str, points_per_robot: int, seed: int, out: Path | 
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "make-game", help="write a game of N robots in a grid of the paper's rooms",
-        description="Write a game (and its arena, FILE-arena.toml next to it): COLSxROWS "
-                    "rooms of 1.6 m joined by 0.5 m doorways, N robots and K interest points "
-                    "per robot spread over them, the same for the same seed. Play it with "
-                    "--config FILE.toml.")
-    p.add_argument("--robots", default="12", metavar="N", help="team size (default 12)")
+    p = commandline.add_command(
+        sub, "make-game", summary="write a game of N robots in a grid of the paper's rooms",
+        description="""
+            Write a game (and its arena, FILE-arena.toml next to it): COLSxROWS rooms of 1.6 m
+            joined by 0.5 m doorways, N robots and K interest points per robot spread over them,
+            the same for the same seed. Play it with --config FILE.toml.""",
+        examples=["clickswarm make-game --robots 40 --rooms 5x4 --out big.toml",
+                  "clickswarm play --config big.toml --policy fixed"],
+        func=lambda a: main(_count("--robots", a.robots), a.rooms,
+                            _count("--points-per-robot", a.points_per_robot),
+                            _count("--seed", a.seed), a.out))
+    p.add_argument("--robots", default="12", metavar="N", help="team size")
     p.add_argument("--rooms", default="3x2", metavar="COLSxROWS",
-                   help="the grid of rooms (default 3x2, the paper's arena)")
+                   help="the grid of rooms, 1.6 m each (3x2: the paper's arena)")
     p.add_argument("--points-per-robot", default="2", metavar="K",
-                   help="interest points per robot (default 2)")
-    p.add_argument("--seed", default="0", help="seed of the places and headings (default 0)")
+                   help="interest points per robot")
+    p.add_argument("--seed", default="0", help="seed of the places and headings")
     p.add_argument("--out", type=Path, metavar="FILE.toml", help="the game file to write")
-    p.set_defaults(func=lambda a: main(_count("--robots", a.robots), a.rooms,
-                                       _count("--points-per-robot", a.points_per_robot),
-                                       _count("--seed", a.seed), a.out))

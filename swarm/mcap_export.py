@@ -51,6 +51,7 @@ from dataclasses import dataclass
 from pathlib import Path as FilePath
 from typing import Any
 
+from swarm import commandline
 from swarm import messages as m
 from swarm.recording import reader
 
@@ -237,13 +238,15 @@ def _export(args: argparse.Namespace) -> int:
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("export", help="write a recording as a ROS 2 bag (MCAP) for ros2 bag, "
-                       "Foxglove and rosbags",
-                       description="Write a clickswarm recording as a ROS 2 MCAP bag: poses as "
-                       "geometry_msgs/PoseStamped, paths as nav_msgs/Path, the clock as "
-                       "rosgraph_msgs/Clock, everything else as JSON in std_msgs/String, "
-                       "stamped with world (sim) time.")
+    p = commandline.add_command(
+        sub, "export", summary="write a recording as a ROS 2 bag (MCAP) for ros2 bag, "
+        "Foxglove and rosbags",
+        description="""
+            Write a clickswarm recording as a ROS 2 MCAP bag: poses as
+            geometry_msgs/PoseStamped, paths as nav_msgs/Path, the clock as rosgraph_msgs/Clock,
+            everything else as JSON in std_msgs/String, stamped with world (sim) time.""",
+        examples=["clickswarm export game.rrd --mcap game.mcap", "ros2 bag info game.mcap"],
+        func=_export)
     p.add_argument("file", metavar="FILE.rrd", help="a recording (clickswarm record / play "
                    "--record)")
     p.add_argument("--mcap", required=True, metavar="OUT.mcap", help="the bag to write")
-    p.set_defaults(func=_export)

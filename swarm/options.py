@@ -7,9 +7,10 @@ help and, where the flag is not ``--<field name>``, the flag. The flags of the g
 that several processes take (``--config``, ``--robots``, ``--seed``, ``--mode``,
 ``--dt``, ``--max-sim-time``, ``--speed``, ``--lookahead``) are declared here, once,
 and each process's dataclass names them. :func:`add_arguments` adds a dataclass's
-flags to a parser (the type from the annotation, the default from the field, said in
-the help), :func:`from_args` builds the dataclass from parsed arguments by field
-name, and :func:`argv_of` writes it back as the flags a child process takes.
+flags to a parser (the type from the annotation, the default from the field, which
+:class:`swarm.commandline.HelpFormatter` says in the help), :func:`from_args` builds
+the dataclass from parsed arguments by field name, and :func:`argv_of` writes it back
+as the flags a child process takes.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import typing
 from dataclasses import dataclass, field
 from typing import Any, TypeVar
 
+from swarm import commandline
 from swarm.lockstep import LOOKAHEAD_TICKS
 
 T = TypeVar("T")
@@ -35,7 +37,6 @@ class Opt:
     aliases: tuple[str, ...] = ()  # older names of the flag, still taken
     metavar: str | None = None
     choices: tuple[str, ...] | None = None
-    shows_default: bool = True  # "(default X)" at the end of the help
 
 
 def opt(default: Any, help: str, **how: Any) -> Any:
@@ -52,8 +53,7 @@ REQUIRED = dataclasses.MISSING
 # the game's flags that several processes take: (default, help, how)
 Spec = tuple[Any, str, dict[str, Any]]
 CONFIG: Spec = ("A", "game configuration: A, C, D, intersect, close, or a TOML file", {})
-ROBOTS: Spec = (None, "number of robots (default: the configuration's)", {"metavar": "N",
-                                                                   "shows_default": False})
+ROBOTS: Spec = (None, "number of robots (default: the configuration's)", {"metavar": "N"})
 SEED: Spec = (0, "seed of the game's start-pose noise (the same seed, the same game)", {})
 MODE: Spec = ("lockstep", "lockstep (reproducible, as fast as it goes) or realtime (wall time)",
         {"choices": ("lockstep", "realtime")})
@@ -96,17 +96,13 @@ def _option_fields(cls: type) -> list[tuple[dataclasses.Field[Any], Any]]:
 def add_arguments(parser: argparse.ArgumentParser | argparse._ArgumentGroup, cls: type,
                   defaults: bool = True, skip: tuple[str, ...] = ()) -> None:
     """``cls``'s flags. Without ``defaults`` a flag not given is not in the parsed
-    arguments (the parser's ``argument_default=SUPPRESS``): a team file's value stands."""
+    arguments (the parser's ``argument_default=SUPPRESS``): a team file's value stands;
+    its help still says the field's default."""
     for f, kind in _option_fields(cls):
         if f.name in skip:
             continue
         o: Opt = f.metadata["opt"]
-        help = o.help
-        if o.shows_default and not (f.default is None or f.default is False
-                                    or f.default is REQUIRED or f.default in ((), "")):
-            help += f" (default {f.default:g})" if isinstance(f.default, float) \
-                else f" (default {f.default})"
-        kwargs: dict[str, Any] = {"dest": f.name, "help": help}
+        kwargs: dict[str, Any] = {"dest": f.name, "help": o.help}
         if kind is bool:
             kwargs["action"] = "store_true"
         elif kind is tuple:
@@ -117,7 +113,9 @@ def add_arguments(parser: argparse.ArgumentParser | argparse._ArgumentGroup, cls
             kwargs["required"] = True
         elif defaults:
             kwargs["default"] = list(f.default) if kind is tuple else f.default
-        parser.add_argument(flag_of(f), *o.aliases, **kwargs)
+        action = parser.add_argument(flag_of(f), *o.aliases, **kwargs)
+        if not defaults and f.default is not REQUIRED:
+            commandline.show_default(action, f.default)
 
 
 def from_args(cls: type[T], args: argparse.Namespace, **extra: Any) -> T:

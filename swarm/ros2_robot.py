@@ -38,7 +38,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from swarm import bus, ros2
+from swarm import bus, commandline, ros2
 from swarm.arena import TOP_SPEED_MPS, load_game
 from swarm.drive import MAX_TURN_RADPS, wrap
 from swarm.options import CONFIG, ROBOTS, SPEED, add_arguments, check_speed, from_args, opt, shared
@@ -107,7 +107,8 @@ class RobotOptions:
     robots: int | None = shared(ROBOTS)
     ros2_wire: str = opt("rmw_zenoh", "ROS 2 on zenoh: rmw_zenoh's keys, or "
                          "zenoh-bridge-ros2dds's", choices=ros2.WIRES)
-    ros2_domain: int | None = opt(None, "ROS domain id (default: ROS_DOMAIN_ID, else 0)")
+    ros2_domain: int | None = opt(None, "ROS domain id (default: ROS_DOMAIN_ID, else 0)",
+                                  metavar="ID")
     speed: float = shared(SPEED, help="run the base's clock this many times faster than the "
                           "wall (0 < S <= 100; a world played at --speed S)")
     cmd_topic: str = opt("cmd_vel", "its command topic, relative to the namespace or absolute "
@@ -208,8 +209,16 @@ def main(options: RobotOptions, bus_options: bus.BusOptions,
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("ros2-robot", help="a stand-in ROS 2 differential-drive base "
-                       "(Twist or TwistStamped on cmd_vel in, Odometry on odom out)")
+    p = commandline.add_command(
+        sub, "ros2-robot", summary="a stand-in ROS 2 base: Twist on cmd_vel in, Odometry on "
+        "odom out",
+        description="""
+            A differential-drive base that speaks only the ROS 2 wire, as a TurtleBot's driver
+            does: it takes commands of one type (--cmd-type) on --cmd-topic, follows them under
+            acceleration limits, publishes nav_msgs/Odometry on --odom-topic at 30 Hz and stops
+            when no command came for 0.5 s. clickswarm play --drive ros2 starts one per robot.""",
+        examples=["clickswarm ros2-robot --namespace /tb1 --id r1 --config A",
+                  "clickswarm ros2-robot --namespace /tb2 --id r2 --cmd-type twist_stamped"],
+        func=lambda a: main(from_args(RobotOptions, a), bus.BusOptions.from_args(a)))
     add_arguments(p, RobotOptions)
     bus.add_bus_arguments(p)
-    p.set_defaults(func=lambda a: main(from_args(RobotOptions, a), bus.BusOptions.from_args(a)))

@@ -11,7 +11,7 @@ import argparse
 import logging
 import threading
 
-from swarm import bus
+from swarm import bus, commandline
 
 log = logging.getLogger(__name__)
 
@@ -29,6 +29,13 @@ def main(options: bus.BusOptions, stop: threading.Event | None = None) -> int:
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("router", help="run a zenoh router for the team")
+    p = commandline.add_command(
+        sub, "router", summary="run a zenoh router for the team",
+        description=f"""
+            A zenoh router (multicast scouting off) that the other processes of a game connect
+            to as clients; it listens on {bus.DEFAULT_ENDPOINT} unless --listen says otherwise
+            (tcp/0.0.0.0:7447 serves other hosts) and runs until Ctrl-C or SIGTERM. clickswarm
+            play needs none (its world is the game's router).""",
+        examples=["clickswarm router", "clickswarm router --listen tcp/0.0.0.0:7447"],
+        func=lambda args: main(bus.BusOptions.from_args(args)))
     bus.add_bus_arguments(p)
-    p.set_defaults(func=lambda args: main(bus.BusOptions.from_args(args)))

@@ -40,7 +40,7 @@ from typing import Any
 
 import msgspec
 
-from swarm import bus, lockstep
+from swarm import bus, commandline, lockstep
 from swarm.arena import GameConfig, InterestPoint, load_game
 from swarm.auction import Auctioneer, robot_order
 from swarm.lockstep import BARRIER_TIMEOUT_S, LOOKAHEAD_TICKS, RECORDER_SLACK_S, Barrier
@@ -578,7 +578,16 @@ def main(options: WorldOptions, bus_options: bus.BusOptions,
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("world", help="run the clock, auctioneer and referee of a game")
+    p = commandline.add_command(
+        sub, "world", summary="run the clock, auctioneer and referee of a game",
+        description="""
+            The game's clock (lockstep: tick k goes out once every agent reported tick k-1;
+            realtime: at wall rate), the auction of the interest points and the referee
+            (collisions, points visited, mission complete); it prints the summary when the game
+            ends. clickswarm play starts one; start it by hand to run a game's processes
+            yourself.""",
+        examples=["clickswarm world --config A --listen tcp/127.0.0.1:7447",
+                  "clickswarm world --config intersect --mode realtime --speed 2"],
+        func=lambda a: main(from_args(WorldOptions, a), bus.BusOptions.from_args(a)))
     add_arguments(p, WorldOptions)
     bus.add_bus_arguments(p)
-    p.set_defaults(func=lambda a: main(from_args(WorldOptions, a), bus.BusOptions.from_args(a)))

@@ -90,6 +90,7 @@ def _child(argv: list[str], last_line: str | None = None, stdout: bool = True) -
 
 
 ERROR_PREFIX = re.compile(r"^clickswarm [\w-]+: error: ")
+VIEWERS = ("spawn", "web")  # --viewer's words; any other is a viewer's URL
 
 
 @dataclass
@@ -153,12 +154,14 @@ class PlayOptions:
 
     config: str = shared(opts.CONFIG)
     robots: int | None = shared(opts.ROBOTS)
-    policy: str = opt("none", "policy for all robots (none, fixed, ttc, orca, "
-                      "mined:FILE[@toggle]) or r1=fixed,r2=ttc,... (others none)")
+    policy: str = opt("none", "every robot's policy (none, fixed, ttc, orca, "
+                      "mined:FILE[@toggle], with parameters fixed:range_cm=25) or one per "
+                      "robot, r1=mined:FILE,*=fixed (*: every robot not named; without it, "
+                      "none)", metavar="POLICY|ROBOT=POLICY,...")
     seed: int = shared(opts.SEED)
     mode: str = shared(opts.MODE, default="", help="lockstep (reproducible, as fast as it goes; "
-                       "the default) or realtime (wall time; the default when a robot is a "
-                       "ROS 2 base)")
+                       "the default) or realtime (wall time; the default with --operator web "
+                       "or a ROS 2 robot)")
     max_sim_time_s: float = shared(opts.MAX_SIM_TIME)
     dt_s: float = shared(opts.DT)
     speed: float = shared(opts.SPEED)
@@ -179,10 +182,11 @@ class PlayOptions:
                               "video:PATH or device:N", metavar="SOURCE")
     tracker_grid: str | None = opt(None, "the tracker's camera grid (clickswarm tracker "
                                    "calibrate writes one; default: built in)", metavar="FILE")
-    tracker_scale: float = opt(0.5, "tracker frame scale for synthetic frames")
+    tracker_scale: float = opt(0.5, "tracker frame scale for synthetic frames, 0.2..1 (0.5: "
+                               "640x360 px)", metavar="SCALE")
     operator: str | None = opt(None, "a web console a person plays in, or a scripted player",
                                metavar="web|scripted:PERSONA")
-    port: int = opt(8080, "web console port")
+    port: int = opt(8080, "web console port", metavar="PORT")
     mined: str | None = opt(None, "policy file for the console's m key", metavar="FILE")
     drive: str = opt("sim", "sim bodies, or a stand-in ROS 2 base per robot (clickswarm "
                      "ros2-robot, namespace /<id>) driven over the ROS 2 wire; a team file's "
@@ -191,14 +195,18 @@ class PlayOptions:
     ros2_wire: str = opt("rmw_zenoh", "with --drive ros2: ROS 2 on zenoh, rmw_zenoh's keys or "
                          "zenoh-bridge-ros2dds's", choices=ros2.WIRES)
     ros2_domain: int | None = opt(None, "with --drive ros2: ROS domain id (default: "
-                                  "ROS_DOMAIN_ID, else 0)")
+                                  "ROS_DOMAIN_ID, else 0)", metavar="ID")
     # the agent flags of the robots a team file names (the others: simulated, or stand-ins)
     agents: Mapping[str, team_file.Robot] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not self.mode:
-            object.__setattr__(self, "mode", "realtime" if self.real_robots() or
-                               self.drive == "ros2" else "lockstep")
+            object.__setattr__(self, "mode", "realtime" if self.ros2() or self.console()
+                               else "lockstep")
+
+    def console(self) -> bool:
+        """A person plays in the web console: on wall time."""
+        return self.operator == "web"
 
     def real_robots(self) -> list[str]:
         """The robots the team file drives on a ROS 2 base of its own (no stand-in)."""
@@ -226,6 +234,15 @@ def check(o: PlayOptions) -> dict[str, str]:
         bus.make_config(bus.BusOptions(listen=(o.listen,), zenoh_config=o.zenoh_config),
                         "router")
     world_of(o)
+    if o.mode == "lockstep" and o.speed != opts.SPEED[0]:
+        raise ValueError(f"--speed {o.speed:g} in a lockstep game, which goes as fast as it "
+                         "can: --speed is for --mode realtime")
+    if o.console() and o.mode == "lockstep":
+        raise ValueError("--operator web with --mode lockstep: the console is a person's, "
+                         "who plays on wall time; play with --mode realtime")
+    if o.viewer is not None and o.viewer not in VIEWERS and "://" not in o.viewer:
+        raise ValueError(f"--viewer {o.viewer}: expected {', '.join(VIEWERS)} or a URL such as "
+                         "rerun+http://127.0.0.1:9876/proxy")
     if o.operator == "web":
         if not 0 < o.port < 65536:
             raise ValueError(f"--port {o.port}: expected 1-65535")
@@ -452,14 +469,18 @@ FIELDS = {f.name for f in dataclasses.fields(PlayOptions)}
 def options_of(args: argparse.Namespace) -> PlayOptions:
     """The game the command line asks for: the team file's keys (``--team``), then the
     flags given on the command line over them, then :class:`PlayOptions`' defaults."""
+    team = getattr(args, "team", None)
     given = {k: v for k, v in vars(args).items() if k in FIELDS}
-    if not getattr(args, "team", None):
-        return PlayOptions(**given)
-    options = PlayOptions(**{**team_options(team_file.load(args.team)), **given})
-    try:
-        check_agents(options, [r.id for r in load_game(options.config, options.robots).robots])
-    except ValueError as exc:
-        raise ValueError(f"team file {args.team}: {exc}") from None
+    keys = {**team_options(team_file.load(team)), **given} if team else given
+    options = PlayOptions(**keys)
+    if team:
+        try:
+            check_agents(options, [r.id for r in load_game(options.config,
+                                                           options.robots).robots])
+        except ValueError as exc:
+            raise ValueError(f"team file {team}: {exc}") from None
+    if options.console() and "mode" not in keys:
+        log.info("--operator web plays in realtime (the console is a person's): --mode realtime")
     return options
 
 
@@ -541,11 +562,20 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     """``play``'s flags carry no defaults of their own (:class:`PlayOptions` has them): a
     flag not given is not in the parsed arguments, so a team file's key stands unless
     the command line gives the flag."""
-    p = sub.add_parser("play", argument_default=argparse.SUPPRESS,
-                       help="run one game: router, world and one process per robot")
+    p = commandline.add_command(
+        sub, "play", summary="run one game: router, world and one process per robot",
+        description="""
+            Start one game as separate processes, as ros2 launch does: the world (the game's
+            zenoh router too), one agent per robot and, if asked, the tracker, an operator and
+            the recorder. Every flag is checked before any process starts; then play says where
+            the bus is, waits for the game to end, prints the summary and stops every process
+            (also on Ctrl-C, or when one crashes). A team file (--team) gives the game, the bus
+            and which robot is which; flags given override its keys.""",
+        examples=["clickswarm play --config A --policy 'r1=mined:policy.json,*=fixed'",
+                  "clickswarm play --config intersect --operator web --record game.rrd"],
+        func=_play_command, argument_default=argparse.SUPPRESS)
     p.add_argument("--team", metavar="FILE.toml", help="a team file: the game, the bus and "
                    "which robot is which (examples/); flags given here override its keys")
     add_arguments(p, PlayOptions, defaults=False)
     add_join_arguments(p, "a bus of its own, the world its router", "--router")
     p.add_argument("--json", action="store_true", help="end with the summary as one JSON line")
-    p.set_defaults(func=_play_command)

@@ -33,6 +33,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from swarm import commandline
 from swarm.localhost import wait_for
 
 if TYPE_CHECKING:
@@ -307,23 +308,25 @@ def _study_command(args: argparse.Namespace) -> int:
 def add_commands(sub: argparse._SubParsersAction) -> None:
     from swarm_launch.launch import add_join_arguments
 
-    p = sub.add_parser("study", help="a person's series of console games, recorded and mined",
-                       description="Play a series of realtime games in the web console as "
-                       "PLAYER (one start button per game), record each to "
-                       "OUT/PLAYER/<config>-<k>.rrd, then mine them (mine --by-operator) into "
-                       "OUT/PLAYER/report.md.")
+    p = commandline.add_command(
+        sub, "study", summary="a person's series of console games, recorded and mined",
+        description="""
+            Play a series of realtime games in the web console as PLAYER (one start button per
+            game), record each to OUT/PLAYER/<config>-<k>.rrd, then mine them (mine
+            --by-operator) into OUT/PLAYER/report.md.""",
+        examples=["clickswarm study --player alice --games 6 --out study",
+                  "clickswarm mine study/*/*.rrd --by-operator --out study"],
+        func=_study_command)
     p.add_argument("--player", required=True, metavar="NAME",
                    help="the player's name: in every Command's issued_by and the folder name")
-    p.add_argument("--games", type=int, default=GAMES,
-                   help=f"number of games (default {GAMES})")
-    p.add_argument("--configs", default="A,C,D",
-                   help="configurations, played in turn (default A,C,D)")
-    p.add_argument("--speed", type=float, default=1.0,
-                   help="sim seconds per wall second (default 1)")
-    p.add_argument("--out", type=Path, default=Path("study"),
-                   help="study folder; the player's games go to OUT/PLAYER/ (default study)")
-    p.add_argument("--port", type=int, default=8080, help="console port (default 8080)")
-    p.add_argument("--max-sim-time", type=float, default=600.0,
-                   help="end a game at S sim s (default 600)")
+    p.add_argument("--games", type=int, default=GAMES, metavar="N", help="number of games")
+    p.add_argument("--configs", default="A,C,D", metavar="CONFIG[,CONFIG...]",
+                   help="configurations, played in turn")
+    p.add_argument("--speed", type=float, default=1.0, metavar="S",
+                   help="sim seconds per wall second")
+    p.add_argument("--out", type=Path, default=Path("study"), metavar="DIR",
+                   help="study folder; the player's games go to OUT/PLAYER/")
+    p.add_argument("--port", type=int, default=8080, help="console port")
+    p.add_argument("--max-sim-time", type=float, default=600.0, metavar="S",
+                   help="end a game at this sim time, s")
     add_join_arguments(p, "a router of its own")
-    p.set_defaults(func=_study_command)

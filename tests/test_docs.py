@@ -13,7 +13,7 @@
 
 from __future__ import annotations
 
-import ast
+import argparse
 import json
 import os
 import re
@@ -254,16 +254,11 @@ def test_the_event_kinds_are_the_codes() -> None:
 
 
 def test_every_subcommand_is_on_the_design_page() -> None:
-    cli = ast.parse((ROOT / "clickswarm" / "cli.py").read_text())
-    modules = next(ast.literal_eval(node.value) for node in cli.body
-                   if isinstance(node, ast.Assign)
-                   and any(getattr(t, "id", "") == "COMMAND_MODULES" for t in node.targets))
-    commands = set()
-    for module in modules:
-        folder = "operator/" if module.startswith("swarm_operator") else ""
-        path = ROOT / (folder + module.replace(".", "/") + ".py")
-        commands |= set(re.findall(r"\bsub(?:parsers)?\.add_parser\(\s*\"([a-z0-9-]+)\"",
-                                   path.read_text()))
+    from clickswarm import cli
+
+    subparsers = next(a for a in cli.build_parser()._actions
+                      if isinstance(a, argparse._SubParsersAction))
+    commands = set(subparsers.choices)
     processes = DESIGN.read_text().split("## Processes", 1)[1].split("\n## ", 1)[0]
     named = set(re.findall(r"`clickswarm ([a-z0-9-]+)", processes)) | \
         set(re.findall(r"`([a-z0-9-]+)`", processes))

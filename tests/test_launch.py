@@ -91,11 +91,69 @@ def test_the_bus_line_says_how_to_listen_in(realtime_play):
     ({"connect": "localhost:7447"}, "--connect localhost:7447: expected endpoints such as "
                                     "tcp/127.0.0.1:7447 (<protocol>/<address>:<port>)"),
     ({"zenoh_config": "no/such.json5"}, "zenoh config no/such.json5: no such file"),
+    # play's own
+    ({"speed": 2.0}, "--speed 2 in a lockstep game, which goes as fast as it can: --speed is "
+                     "for --mode realtime"),
+    ({"speed": 2.0, "mode": "lockstep"}, "--speed 2 in a lockstep game"),
+    ({"operator": "web", "mode": "lockstep"}, "--operator web with --mode lockstep: the console "
+                                              "is a person's, who plays on wall time; play "
+                                              "with --mode realtime"),
+    ({"viewer": "rerun"}, "--viewer rerun: expected spawn, web or a URL such as "
+                          "rerun+http://127.0.0.1:9876/proxy"),
+    ({"policy": "r1=ttc,*=fixed,*=none"}, "--policy 'r1=ttc,*=fixed,*=none': *=POLICY given 2 "
+                                          "times; expected it once"),
+    ({"policy": "r9=ttc,*=fixed"}, "--policy 'r9=ttc,*=fixed': 'r9=ttc' is not ROBOT=POLICY for "
+                                   "a robot of this game (r1, r2)"),
+    ({"policy": "r1=ttc,*=psychic"}, "policy 'psychic': unknown"),
 ])
 def test_flags_only_a_child_checked_are_checked_first(flags, says):
     with pytest.raises(ValueError) as err:
         check(PlayOptions(config="intersect", **flags))
     assert str(err.value).startswith(says)
+
+
+def test_the_web_console_plays_in_realtime_and_play_says_so(caplog):
+    from clickswarm import cli
+    from swarm_launch.launch import options_of
+
+    def options(*flags: str) -> PlayOptions:
+        return options_of(cli.build_parser("play").parse_args(["play", *flags]))
+
+    with caplog.at_level("INFO", logger="swarm_launch.launch"):
+        assert options("--operator", "web").mode == "realtime"
+    assert [r.getMessage() for r in caplog.records] == [
+        "--operator web plays in realtime (the console is a person's): --mode realtime"]
+    caplog.clear()
+    with caplog.at_level("INFO", logger="swarm_launch.launch"):
+        assert options("--operator", "web", "--mode", "realtime").mode == "realtime"
+        assert options("--operator", "scripted:ranger").mode == "lockstep"
+    assert caplog.records == []  # asked for, or no console: nothing to say
+
+
+def test_a_team_spec_with_a_star_gives_every_other_robot_its_policy():
+    done = subprocess.run([*CLI, "play", "--config", "A", "--policy", "r1=ttc,*=fixed",
+                           "--max-sim-time", "5", "--json", "-q"],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    summary = json.loads(done.stdout.strip().splitlines()[-1])
+    assert {r: v["policy"] for r, v in summary["robots"].items()} == {
+        "r1": "ttc", "r2": "fixed", "r3": "fixed"}
+    rows = done.stdout.splitlines()[2:5]  # the table a person reads, a row per robot
+    assert [row.split()[2] for row in rows] == ["ttc", "fixed", "fixed"]
+
+
+@pytest.mark.parametrize("flags, says", [
+    (["--policy", "r1=ttc,*=psychic"], "policy 'psychic': unknown"),
+    (["--operator", "web", "--mode", "lockstep"], "--operator web with --mode lockstep"),
+    (["--speed", "3"], "--speed 3 in a lockstep game"),
+    (["--viewer", "rerun"], "--viewer rerun: expected spawn, web or a URL"),
+])
+def test_a_bad_play_flag_is_one_line_and_exit_2_before_any_process(flags, says):
+    done = subprocess.run([*CLI, "play", "--config", "A", *flags], capture_output=True,
+                          text=True, timeout=60)
+    lines = done.stderr.strip().splitlines()
+    assert done.returncode == 2 and len(lines) == 1, done.stderr
+    assert lines[0].startswith(f"clickswarm play: error: {says}"), lines[0]
 
 
 def test_a_zenoh_config_zenoh_cannot_read_is_one_line(tmp_path):

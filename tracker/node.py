@@ -22,7 +22,7 @@ import threading
 from dataclasses import dataclass
 from pathlib import Path
 
-from swarm import bus, messages
+from swarm import bus, commandline, messages
 from swarm.arena import load_arena, load_game
 from swarm.messages import Event, Pose, RobotState, TrackerStatus
 from tracker.calibrate import calibrate, perturbed
@@ -215,40 +215,49 @@ def run_calibration(source_spec: str, grid_name: str, world: str | None, out: st
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "tracker", help="camera-grid tracker: frames -> robot poses on the bus",
-        description="Track the robots' ArUco markers in the camera grid and publish their "
-                    "poses (source 'tracker'). 'clickswarm tracker calibrate' fits the "
-                    "cameras' poses to reference floor markers and writes a grid file.")
-    p.add_argument("--source", default="synthetic",
+    p = commandline.add_command(
+        sub, "tracker", summary="camera-grid tracker: frames -> robot poses on the bus",
+        description="""
+            Track the robots' ArUco markers in the camera grid and publish their poses (source
+            'tracker'), one set a tick. 'clickswarm tracker calibrate' fits the cameras' poses
+            to reference floor markers and writes a grid file.""",
+        examples=["clickswarm tracker --source synthetic --config A --scale 0.5",
+                  "clickswarm tracker calibrate --world-grid perturbed:1 --out grid.toml"],
+        func=lambda a: main(bus.BusOptions.from_args(a), TrackerOptions(
+            a.source, a.grid, a.world_grid, a.config, a.seed, a.scale)))
+    p.add_argument("--source", default="synthetic", metavar="SOURCE",
                    help="synthetic (render truth), video:PATH (PATH may hold {camera}) or "
-                        "device:N[,N...] (default synthetic)")
-    p.add_argument("--grid", default=DEFAULT_GRID, help="camera grid file (default: built in)")
+                        "device:N[,N...]")
+    p.add_argument("--grid", default=DEFAULT_GRID, metavar="FILE",
+                   help="camera grid file (default: built in)")
     p.add_argument("--world-grid", metavar="FILE|perturbed:SEED",
                    help="synthetic only: the cameras' real poses, if not the --grid ones")
     p.add_argument("--config", help="game configuration whose arena is rendered")
     p.add_argument("--seed", type=int, default=0, help="renderer seed")
     p.add_argument("--scale", type=float, default=1.0,
-                   help="image scale, 0.2..1 (0.5: 640x360, faster games)")
+                   help="image scale, 0.2..1 (0.5: 640x360 px, faster games)")
     bus.add_bus_arguments(p)
-    p.set_defaults(func=lambda a: main(bus.BusOptions.from_args(a), TrackerOptions(
-        a.source, a.grid, a.world_grid, a.config, a.seed, a.scale)))
-    modes = p.add_subparsers(dest="tracker_mode", metavar="MODE")
-    c = modes.add_parser("calibrate", help="fit camera poses to reference floor markers",
-                         description="Estimate each camera's pose from frames showing the "
-                                     "grid file's [[reference]] floor markers (solvePnP); "
-                                     "intrinsics are kept. Writes a grid file.")
-    c.add_argument("--source", dest="cal_source", default="synthetic",
+    modes = p.add_subparsers(dest="tracker_mode", metavar="MODE",
+                             help="without one: track; calibrate: fit the cameras' poses")
+    c = commandline.add_command(
+        modes, "calibrate", summary="fit camera poses to reference floor markers",
+        description="""
+            Estimate each camera's pose from frames showing the grid file's [[reference]] floor
+            markers (solvePnP); intrinsics are kept. Writes a grid file.""",
+        examples=["clickswarm tracker calibrate --world-grid perturbed:1 --out grid.toml",
+                  "clickswarm tracker calibrate --source 'video:{camera}.mp4' --out grid.toml"],
+        func=lambda a: run_calibration(a.cal_source, a.cal_grid, a.cal_world, a.out,
+                                       a.frames, a.cal_config, a.cal_seed))
+    c.add_argument("--source", dest="cal_source", default="synthetic", metavar="SOURCE",
                    help="synthetic, video:PATH or device:N[,N...]")
-    c.add_argument("--grid", dest="cal_grid", default=DEFAULT_GRID,
-                   help="nominal grid: intrinsics and reference marker places")
+    c.add_argument("--grid", dest="cal_grid", default=DEFAULT_GRID, metavar="FILE",
+                   help="nominal grid: intrinsics and reference marker places (default: "
+                   "built in)")
     c.add_argument("--world-grid", dest="cal_world", metavar="FILE|perturbed:SEED",
                    help="synthetic only: the cameras' real poses (unknown to the fit)")
-    c.add_argument("--out", required=True, help="grid file to write")
-    c.add_argument("--frames", type=int, default=3, help="frame sets to pool (default 3)")
-    c.add_argument("--config", dest="cal_config", help="game configuration (its arena)")
-    c.add_argument("--seed", dest="cal_seed", type=int, default=0, help="renderer seed")
-    c.set_defaults(func=lambda a: run_calibration(a.cal_source, a.cal_grid, a.cal_world, a.out,
-                                                  a.frames, a.cal_config, a.cal_seed))
-
-
+    c.add_argument("--out", required=True, metavar="FILE.toml", help="grid file to write")
+    c.add_argument("--frames", type=int, default=3, metavar="N", help="frame sets to pool")
+    c.add_argument("--config", dest="cal_config", metavar="CONFIG",
+                   help="game configuration (its arena)")
+    c.add_argument("--seed", dest="cal_seed", type=int, default=0, metavar="SEED",
+                   help="renderer seed")

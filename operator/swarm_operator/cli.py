@@ -4,23 +4,27 @@ from __future__ import annotations
 
 import argparse
 
-from swarm import bus
+from swarm import bus, commandline
 from swarm.arena import load_game
 from swarm_operator.personas import PERSONAS
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     personas = "; ".join(f"scripted:{p.name}: {p.description}" for p in PERSONAS.values())
-    p = sub.add_parser(
-        "operator", help="the web console a person plays in, or a scripted player",
-        description="Serve the web console (default) or play a scripted operator. "
-                    f"Personas: {personas}.")
+    p = commandline.add_command(
+        sub, "operator", summary="the web console a person plays in, or a scripted player",
+        description=f"""
+            Serve the web console (without --scripted) or play a scripted operator.
+            Personas: {personas}.""",
+        examples=["clickswarm operator --config A --port 8080",
+                  "clickswarm operator --scripted ranger --config A"],
+        func=run)
     p.add_argument("--host", default="127.0.0.1",
-                   help="address the console listens on (default 127.0.0.1, loopback only)")
-    p.add_argument("--port", type=int, default=8080, help="console port (default 8080)")
+                   help="address the console listens on (127.0.0.1: this host only)")
+    p.add_argument("--port", type=int, default=8080, help="console port")
     p.add_argument("--config", default="A",
                    help="game configuration (A, C, D, intersect, close or a .toml file)")
-    p.add_argument("--robots", type=int,
+    p.add_argument("--robots", type=int, metavar="N",
                    help="number of robots (default: the configuration's), as for the world")
     p.add_argument("--mined", metavar="FILE",
                    help="policy file the 'm' key switches robots to (mined:FILE)")
@@ -28,12 +32,11 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    choices=[*PERSONAS, *(f"scripted:{n}" for n in PERSONAS)],
                    help="play a persona instead of serving the console: "
                         + ", ".join(f"scripted:{n}" for n in PERSONAS))
-    p.add_argument("--id", dest="ident",
-                   help="scripted operator id on the bus (default scripted-NAME); the world "
+    p.add_argument("--id", dest="ident", metavar="ID",
+                   help="scripted operator id on the bus (default: scripted-NAME); the world "
                         "waits for it with --wait-for operator:ID")
     p.add_argument("--seed", type=int, default=0, help="seed of the persona's perception noise")
     bus.add_bus_arguments(p)
-    p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:

@@ -65,7 +65,7 @@ def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
     """The ``--connect/--listen/--zenoh-config/--session`` flags of every process."""
     group = parser.add_argument_group("bus")
     group.add_argument("--connect", action="append", metavar="ENDPOINT",
-                       help=f"zenoh endpoint to connect to (default {DEFAULT_ENDPOINT})")
+                       help=f"zenoh endpoint to connect to (default: {DEFAULT_ENDPOINT})")
     group.add_argument("--listen", action="append", metavar="ENDPOINT",
                        help="zenoh endpoint to listen on")
     group.add_argument("--zenoh-config", metavar="FILE",

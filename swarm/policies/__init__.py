@@ -31,7 +31,7 @@ import importlib
 import math
 import pkgutil
 import re
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import cache
 from importlib.metadata import entry_points
@@ -46,6 +46,7 @@ CONSOLE_KEY = re.compile(r"^[a-z]$")  # a console key: one lower-case letter (sh
 PARAM_NAME = re.compile(r"^[a-z][a-z0-9_]*$")
 PARAM_SEP = ":"  # between a spec's parameters: fixed:range_cm=25:...
 MAX_SPEC_CHARS = NAME_MAX_CHARS  # what Command.policy and RobotState.policy carry
+EVERY_OTHER = "*"  # a team spec's r1=mined:FILE,*=fixed: every robot not named
 
 
 @dataclass(frozen=True)
@@ -254,13 +255,37 @@ def is_team(spec: str) -> bool:
     return "=" in spec.partition(":")[0]
 
 
+def expand_team(spec: str, robots: Sequence[str]) -> str:
+    """``r1=mined:FILE,*=fixed`` -> ``r1=mined:FILE,r2=fixed,r3=fixed``: ``*=POLICY`` is the
+    policy of every robot the spec does not name; a spec without it as it is. Only the
+    syntax: :func:`parse_team` checks the robots and the policies."""
+    if not is_team(spec):
+        return spec
+    named, others = [], []
+    for part in spec.split(","):
+        robot, sep, policy = (s.strip() for s in part.partition("="))
+        if robot == EVERY_OTHER:
+            others.append(policy)
+        else:
+            named.append((robot, f"{robot}={policy}" if sep else part.strip()))
+    if not others:
+        return spec
+    if len(others) > 1:
+        raise ValueError(f"--policy {spec!r}: {EVERY_OTHER}=POLICY given {len(others)} times; "
+                         "expected it once, for every robot not named")
+    given = {robot for robot, _ in named}
+    return ",".join([*(part for _, part in named),
+                     *(f"{r}={others[0]}" for r in robots if r not in given)])
+
+
 def parse_team(spec: str, robots: list[str]) -> dict[str, str]:
-    """``fixed`` for all, or ``r1=fixed,r2=ttc`` (others ``none``); specs are checked."""
+    """``fixed`` for all, or ``r1=fixed,r2=ttc`` (others ``none``; ``*=POLICY``: every other
+    robot on POLICY); specs are checked."""
     if not is_team(spec):
         make(spec)
         return dict.fromkeys(robots, spec)
     team = dict.fromkeys(robots, "none")
-    for part in spec.split(","):
+    for part in expand_team(spec, robots).split(","):
         robot, sep, policy = part.partition("=")
         robot = robot.strip()
         if not sep or robot not in team:

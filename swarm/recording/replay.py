@@ -14,6 +14,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from swarm import commandline
 from swarm import messages as m
 
 
@@ -113,14 +114,25 @@ def _replay(args: argparse.Namespace) -> int:
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("inspect", help="summarize a recording")
-    p.add_argument("file", metavar="FILE.rrd")
-    p.set_defaults(func=_inspect)
+    p = commandline.add_command(
+        sub, "inspect", summary="summarize a recording",
+        description="""
+            Read a recording's bus messages back (as the miner does) and print what the game
+            was: robots, sim duration, messages per key, commands, pauses, collisions, events.""",
+        examples=["clickswarm inspect game.rrd"], func=_inspect)
+    p.add_argument("file", metavar="FILE.rrd", help="a recording (clickswarm record / play "
+                   "--record)")
 
-    p = sub.add_parser("replay", help="open the rerun viewer on a recording")
-    p.add_argument("file", metavar="FILE.rrd")
+    p = commandline.add_command(
+        sub, "replay", summary="open the rerun viewer on a recording",
+        description="""
+            Open rerun's viewer on a recording; with --web, serve rerun's web viewer on
+            127.0.0.1 instead, for a host without a screen.""",
+        examples=["clickswarm replay game.rrd", "clickswarm replay game.rrd --web"],
+        func=_replay)
+    p.add_argument("file", metavar="FILE.rrd", help="a recording (clickswarm record / play "
+                   "--record)")
     p.add_argument("--web", action="store_true",
                    help="serve rerun's web viewer on 127.0.0.1 instead (for a host without a "
                    "screen): print its URL, serve until Ctrl-C")
     p.add_argument("--dry-run", action="store_true", help="print the viewer command, do not run it")
-    p.set_defaults(func=_replay)
