@@ -47,6 +47,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from swarm import bus  # noqa: E402
@@ -167,9 +169,10 @@ robot:
 
 
 def irsim_steps_per_s(n: int, steps: int, size_m: tuple[float, float] = (4.8, 3.2)
-                      ) -> float | None:
-    """IR-SIM steps per second with ``n`` robots on a circle in a world of ``size_m``
-    (None when ir-sim is not installed)."""
+                      ) -> tuple[float, int] | None:
+    """IR-SIM steps per second with ``n`` robots on a circle in a world of ``size_m``, each
+    bound for the point across (its ``circle`` distribution's goals), and how many of them
+    moved (None when ir-sim is not installed)."""
     try:
         import irsim
     except ImportError:
@@ -184,10 +187,14 @@ def irsim_steps_per_s(n: int, steps: int, size_m: tuple[float, float] = (4.8, 3.
         try:
             if len(env.robot_list) != n:
                 raise RuntimeError(f"IR-SIM made {len(env.robot_list)} robots, not {n}")
+            first = [np.array(r.state[:2]).ravel() for r in env.robot_list]
             start = time.perf_counter()
             for _ in range(steps):
                 env.step()
-            return steps / (time.perf_counter() - start)
+            rate = steps / (time.perf_counter() - start)
+            moved = sum(float(np.hypot(*(np.array(r.state[:2]).ravel() - a))) > 1e-6
+                        for r, a in zip(env.robot_list, first, strict=True))
+            return rate, moved
         finally:
             env.end()
 
@@ -258,7 +265,7 @@ def main() -> int:
               "pip install 'clickswarm[bench]'); its columns are skipped")
     print(f"{'robots':>6} {'game t/s':>9} {'game xRT':>9} {'1-tick t/s':>10} {'bare t/s':>9} "
           f"{'1-tick/bare':>11} {'IR-SIM t/s':>11} {'IR-SIM xRT':>11} {'game/IR-SIM':>12} "
-          f"{'late':>5} {'same':>5} {'moved':>7}")
+          f"{'late':>5} {'same':>5} {'moved':>7} {'IR moved':>8}")
     made = Path(tempfile.mkdtemp(prefix="sim_speed."))
     for n in sizes:
         config: str = args.config
@@ -273,14 +280,15 @@ def main() -> int:
         game_tps, one_tps = (x["sim_time_s"] / DT_S / x["wall_time_s"] for x in (s, one))
         late = sum(r["late_inputs"] for x in (s, one) for r in x["robots"].values())
         bare = bare_ticks_per_s(n, args.ticks, config)
-        irsim_tps = irsim_steps_per_s(n, args.ticks, (game.arena.width_m, game.arena.height_m))
+        irsim = irsim_steps_per_s(n, args.ticks, (game.arena.width_m, game.arena.height_m))
         moved = sum(r["path_length_m"] > 0 for r in s["robots"].values())
-        ir = ("-", "-", "-") if irsim_tps is None else (
-            f"{irsim_tps:.0f}", f"{irsim_tps * DT_S:.1f}", f"{game_tps / irsim_tps:.2f}")
+        ir = ("-", "-", "-", "-") if irsim is None else (
+            f"{irsim[0]:.0f}", f"{irsim[0] * DT_S:.1f}", f"{game_tps / irsim[0]:.2f}",
+            f"{irsim[1]}/{n}")
         print(f"{n:>6} {game_tps:>9.0f} {game_tps * DT_S:>9.1f} {one_tps:>10.0f} {bare:>9.0f} "
               f"{one_tps / bare:>11.2f} {ir[0]:>11} {ir[1]:>11} {ir[2]:>12} {late:>5} "
               f"{'yes' if comparable(s) == comparable(one) else 'NO':>5} "
-              f"{f'{moved}/{n}':>7}", flush=True)
+              f"{f'{moved}/{n}':>7} {ir[3]:>8}", flush=True)
     return 0
 
 

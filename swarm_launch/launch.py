@@ -43,7 +43,7 @@ from swarm.arena import load_game
 from swarm.localhost import die_with_parent, free_port, http_ok, port_problem, wait_for, wait_port
 from swarm.options import add_arguments, argv_of, derive, opt, shared
 from swarm.ros2_robot import RobotOptions
-from swarm.world import WorldOptions, format_summary
+from swarm.world import STARTUP_TIMEOUT_S, WorldOptions, format_summary
 from swarm_launch import CHILDREN
 from swarm_launch import team as team_file
 
@@ -365,7 +365,9 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
     team = check(o)
     if o.connect:
         bus.probe_session(bus_options(o))
-    common = ["--session", o.session,
+    # the children reach a bus play made or probed: a hundred of them starting at once on
+    # two cores are given as long as the world gives them to join
+    common = ["--session", o.session, "--connect-timeout", f"{STARTUP_TIMEOUT_S:g}",
               *(["--zenoh-config", o.zenoh_config] if o.zenoh_config else [])]
     # the children's own lines with -v (play's say what started, where the bus is)
     flags = ["-q"] if verbose < 1 else ["-v"] * verbose

@@ -103,9 +103,12 @@ def _group(pid: int) -> int | None:
 def leftovers(root: int, before: set[int]) -> dict[int, str]:
     """Live processes the suite started and did not stop: descendants of ``root`` (orphans
     stay its descendants, as it is a child subreaper) and new members of their process
-    groups; not zombies, not what was there at the start. pid -> command line."""
+    groups (not ``root``'s own when it leads none: the other workers of ``pytest -n``
+    share it); not zombies, not what was there at the start. pid -> command line."""
     found = set(descendants(root))
     groups = {_group(pid) for pid in found | {root}} - {None}
+    if _group(root) != root:  # a pytest-xdist worker: its group is the other workers' too
+        groups.discard(_group(root))
     found |= {pid for pid in psutil.pids() if _group(pid) in groups}
     alive = {pid: command_line(pid) for pid in found - before - {root} if pid_alive(pid)}
     return {pid: cmd for pid, cmd in alive.items() if not any(h in cmd for h in KEPT_HELPERS)}

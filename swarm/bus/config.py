@@ -38,6 +38,8 @@ GAME_PRIORITY = zenoh.Priority.INTERACTIVE_HIGH
 HOSTS_SECTION = "docs/hosts.md: 'Who may use the bus'"
 NOTHING_ANSWERED = ("nothing answered there (start one with `clickswarm router`, or give the "
                     "game's bus with --connect: `play` prints it)")
+# how long a client session tries to reach its endpoints unless told (--connect-timeout)
+CONNECT_TIMEOUT_S = 5.0
 # how long a refused session's endpoint is given to accept a plain TCP connection
 ANSWER_TIMEOUT_S = 1.0
 # batches a link may queue at that priority (zenoh's default is 2, its maximum 16):
@@ -54,11 +56,14 @@ class BusOptions:
     listen: tuple[str, ...] = ()
     zenoh_config: str | None = None
     session: str = "default"
+    # how long a client session tries its endpoints: a process ``play`` starts with a
+    # hundred others, on a router that is coming up, is given longer
+    connect_timeout_s: float = CONNECT_TIMEOUT_S
 
     @classmethod
     def from_args(cls, args: argparse.Namespace) -> BusOptions:
         return cls(tuple(args.connect or ()), tuple(args.listen or ()), args.zenoh_config,
-                   args.session)
+                   args.session, args.connect_timeout)
 
 
 def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
@@ -72,6 +77,18 @@ def add_bus_arguments(parser: argparse.ArgumentParser) -> None:
                        help="zenoh configuration file (JSON5), applied before the flags")
     group.add_argument("--session", default="default",
                        help="game session name: keys live under clickswarm/<session>/")
+    group.add_argument("--connect-timeout", type=_seconds, default=CONNECT_TIMEOUT_S,
+                       metavar="S", help="how long to try to reach --connect (s)")
+
+
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0 < value < float("inf"):
+        raise argparse.ArgumentTypeError(f"{text!r}: expected seconds > 0")
+    return value
 
 
 def make_config(options: BusOptions, mode: str = "client") -> zenoh.Config:
@@ -93,7 +110,7 @@ def make_config(options: BusOptions, mode: str = "client") -> zenoh.Config:
         conf.insert_json5("transport/link/tx/queue/congestion_control/block/wait_before_close",
                           str(ROUTER_BLOCK_CLOSE_US))
     if mode == "client":
-        conf.insert_json5("connect/timeout_ms", "5000")
+        conf.insert_json5("connect/timeout_ms", str(round(options.connect_timeout_s * 1000)))
     return conf
 
 
