@@ -403,18 +403,27 @@ class World:
 
     def _team_joined(self) -> bool:
         """Wait for every robot and every process of ``--wait-for``: True once they are
-        up, False when stopped first; a time-out raises."""
+        up, False when stopped first; STARTUP_TIMEOUT_S in which none more joined raises
+        (a hundred agents starting on two cores take longer than that, and keep joining)."""
         started_wait = time.monotonic()
-        if self.pump(lambda: len(self.live()) == len(self.robots) and
-                     not self.barrier.absent(), STARTUP_TIMEOUT_S):
-            return True
-        missing = [r for r in self.robots if r not in self.live()] + self.barrier.absent()
-        if self.stop.is_set():  # stopped, not timed out: no game, nothing to report
-            log.info("stopped after %.1f s, before the game started (waiting for %s)",
-                     time.monotonic() - started_wait, ", ".join(missing))
-            return False
-        raise TimeoutError(f"waited {STARTUP_TIMEOUT_S:.0f} s for {', '.join(missing)} "
-                           f"to join the game")
+
+        def missing() -> list[str]:
+            return [r for r in self.robots if r not in self.live()] + self.barrier.absent()
+
+        waiting_for = len(missing())
+        while not self.pump(lambda: not missing(), STARTUP_TIMEOUT_S):
+            if self.stop.is_set():  # stopped, not timed out: no game, nothing to report
+                log.info("stopped after %.1f s, before the game started (waiting for %s)",
+                         time.monotonic() - started_wait, ", ".join(missing()))
+                return False
+            if len(missing()) >= waiting_for:
+                raise TimeoutError(
+                    f"waited {time.monotonic() - started_wait:.0f} s for "
+                    f"{', '.join(missing())} to join the game (none joined in the last "
+                    f"{STARTUP_TIMEOUT_S:.0f} s)")
+            waiting_for = len(missing())
+            log.info("still waiting for %d of them", waiting_for)
+        return True
 
     def _send(self, started: float) -> list[Tick]:
         """This step's ticks (a window of them in lockstep): the first goes out on the

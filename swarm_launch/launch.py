@@ -226,6 +226,18 @@ def check(o: PlayOptions) -> dict[str, str]:
     team.update(check_agents(o, ids))
     for robot in ids:
         agent_of(robot, o, team[robot])
+    _check_bus(o)
+    world_of(o)
+    _check_mode(o)
+    _check_watchers(o)
+    if o.drive not in ("sim", "ros2"):
+        raise ValueError(f"--drive {o.drive}: expected sim or ros2")
+    if o.ros2():
+        _check_ros2(o)
+    return team
+
+
+def _check_bus(o: PlayOptions) -> None:
     bus.make_config(bus_options(o))  # a bad --connect or --zenoh-config
     if o.listen is not None:
         if o.connect:
@@ -233,16 +245,25 @@ def check(o: PlayOptions) -> dict[str, str]:
                              "either has a bus of its own (--listen) or joins one (--connect)")
         bus.make_config(bus.BusOptions(listen=(o.listen,), zenoh_config=o.zenoh_config),
                         "router")
-    world_of(o)
+
+
+def _check_mode(o: PlayOptions) -> None:
     if o.mode == "lockstep" and o.speed != opts.SPEED[0]:
         raise ValueError(f"--speed {o.speed:g} in a lockstep game, which goes as fast as it "
                          "can: --speed is for --mode realtime")
     if o.console() and o.mode == "lockstep":
         raise ValueError("--operator web with --mode lockstep: the console is a person's, "
                          "who plays on wall time; play with --mode realtime")
+
+
+def _check_watchers(o: PlayOptions) -> None:
+    """The viewer, the operator, the tracker and the recording."""
     if o.viewer is not None and o.viewer not in VIEWERS and "://" not in o.viewer:
         raise ValueError(f"--viewer {o.viewer}: expected {', '.join(VIEWERS)} or a URL such as "
                          "rerun+http://127.0.0.1:9876/proxy")
+    if o.viewer == "web":
+        raise ValueError("viewer 'web' is served by the play command; here pass the URL "
+                         "of a running viewer (swarm.webviewer.serve() gives one)")
     if o.operator == "web":
         if not 0 < o.port < 65536:
             raise ValueError(f"--port {o.port}: expected 1-65535")
@@ -264,27 +285,22 @@ def check(o: PlayOptions) -> dict[str, str]:
 
         parse_source(o.tracker, "--tracker")
         check_scale(o.tracker_scale, "--tracker-scale")
-    if o.viewer == "web":
-        raise ValueError("viewer 'web' is served by the play command; here pass the URL "
-                         "of a running viewer (swarm.webviewer.serve() gives one)")
     if o.record or o.viewer:  # without --record, a viewer's game goes to a temporary file
         from swarm.recording.recorder import check_output
 
         check_output(o.record or "game.rrd", o.viewer, "--record")
-    if o.drive not in ("sim", "ros2"):
-        raise ValueError(f"--drive {o.drive}: expected sim or ros2")
-    if o.ros2():
-        which = "--drive ros2" if o.drive == "ros2" else \
-            f"robot {', '.join(o.real_robots())} on a ROS 2 base"
-        if o.mode != "realtime":
-            raise ValueError(f"{which}: ROS 2 robots run on wall time; play with "
-                             "--mode realtime")
-        if o.tracker == "synthetic":
-            raise ValueError(f"{which} with --tracker synthetic: the synthetic camera draws "
-                             "sim truth, which ROS 2 robots do not have; use video:PATH or "
-                             "device:N")
-        ros2.Wire(o.ros2_wire, o.ros2_domain)
-    return team
+
+
+def _check_ros2(o: PlayOptions) -> None:
+    which = "--drive ros2" if o.drive == "ros2" else \
+        f"robot {', '.join(o.real_robots())} on a ROS 2 base"
+    if o.mode != "realtime":
+        raise ValueError(f"{which}: ROS 2 robots run on wall time; play with --mode realtime")
+    if o.tracker == "synthetic":
+        raise ValueError(f"{which} with --tracker synthetic: the synthetic camera draws "
+                         "sim truth, which ROS 2 robots do not have; use video:PATH or "
+                         "device:N")
+    ros2.Wire(o.ros2_wire, o.ros2_domain)
 
 
 def check_agents(o: PlayOptions, ids: list[str]) -> dict[str, str]:
@@ -365,79 +381,109 @@ def play(o: PlayOptions, verbose: int = 0) -> dict[str, Any]:
     team = check(o)
     if o.connect:
         bus.probe_session(bus_options(o))
-    # the children reach a bus play made or probed: a hundred of them starting at once on
-    # two cores are given as long as the world gives them to join
-    common = ["--session", o.session, "--connect-timeout", f"{STARTUP_TIMEOUT_S:g}",
-              *(["--zenoh-config", o.zenoh_config] if o.zenoh_config else [])]
-    # the children's own lines with -v (play's say what started, where the bus is)
-    flags = ["-q"] if verbose < 1 else ["-v"] * verbose
     previous = signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
     with tempfile.TemporaryDirectory(prefix="clickswarm-") as tmp:
-        children = Children(Path(tmp))
+        game = _Game(o, Children(Path(tmp)), verbose)
         try:
-            summary_file = Path(tmp) / "summary.json"
             record = o.record or (str(Path(tmp) / "game.rrd") if o.viewer else None)
-            # a game with a bus of its own: the world is its router, so a tick goes from
-            # the world straight to each agent and its state straight back (two hops,
-            # not four through a router process in between)
-            listen, endpoint, port = own_bus(o)
-            connect = ["--connect", endpoint, *common]
-            game_args = ["--config", o.config] + (["--robots", str(o.robots)] if o.robots else [])
-            wait_for = (["recorder"] if record else []) + (["tracker"] if o.tracker else []) + \
-                ([f"operator:scripted-{o.operator.removeprefix('scripted:')}"]
-                 if o.operator not in (None, "web") else [])
-            world = children.start("world", "world", [
-                *flags, "world", *argv_of(world_of(o, tuple(wait_for), str(summary_file))),
-                *(connect if listen is None else ["--listen", listen, *common])])
-            if port is not None:
-                wait_port(port)
-            print(listen_in(endpoint, o.session, o.zenoh_config), file=sys.stderr, flush=True)
-            if record:
-                children.start("recorder", "recorder", [
-                    *flags, "record", "--out", record, "--config", o.config, *connect,
-                    *(["--viewer", o.viewer] if o.viewer else [])])
-            if o.tracker:
-                children.start("tracker", "tracker", [
-                    *flags, "tracker", "--source", o.tracker, "--config", o.config,
-                    "--seed", str(o.seed), "--scale", str(o.tracker_scale),
-                    *(["--grid", o.tracker_grid] if o.tracker_grid else []), *connect])
-            if o.operator == "web":
-                children.start("operator", "web", [
-                    *flags, "operator", "--port", str(o.port), *game_args,
-                    *(["--mined", o.mined] if o.mined else []), *connect])
-            elif o.operator is not None:
-                persona = o.operator.removeprefix("scripted:")
-                children.start("operator", f"scripted-{persona}", [
-                    *flags, "operator", "--scripted", persona, "--seed", str(o.seed),
-                    *game_args, *connect])
-            pids = {}
-            for robot in team:
-                if o.drive == "ros2" and robot not in o.agents:  # its stand-in base
-                    children.start("ros2-robot", robot, [*flags, "ros2-robot", *argv_of(
-                        derive(RobotOptions, o, namespace=f"/{robot}", robot=robot)),
-                        *connect])
-                pids[robot] = children.start("agent", robot, [
-                    *flags, "agent", *argv_of(agent_of(robot, o, team[robot])),
-                    *connect]).pid
+            summary_file = Path(tmp) / "summary.json"
+            world = game.start_world(record, summary_file)
+            game.start_watchers(record)
+            pids = {robot: game.start_robot(robot, policy) for robot, policy in team.items()}
             if o.operator == "web":
                 url = f"http://127.0.0.1:{o.port}/"
-                wait_until(lambda: http_ok(url), children, f"the console at {url}")
+                wait_until(lambda: http_ok(url), game.children, f"the console at {url}")
                 print(f"clickswarm: console at {url}", file=sys.stderr, flush=True)
-            while world.exitcode is None:
-                crash = children.crashed()
-                if crash is not None:
-                    raise RuntimeError(crash)
-                world.join(0.05)
-            if world.exitcode != 0 or not summary_file.exists():
-                raise RuntimeError(children.crashed() or
-                                   f"world exited with status {world.exitcode}")
-            summary = json.loads(summary_file.read_text())
+            summary = game.wait_for_world(world, summary_file)
         finally:
-            children.stop()
+            game.children.stop()
             signal.signal(signal.SIGTERM, previous)
     for robot, pid in pids.items():
         summary["robots"][robot] = {"pid": pid, **summary["robots"][robot]}
     return summary
+
+
+class _Game:
+    """The processes of one game ``play`` starts, each with the flags they all take."""
+
+    def __init__(self, o: PlayOptions, children: Children, verbose: int) -> None:
+        self.o, self.children = o, children
+        # the children's own lines with -v (play's say what started, where the bus is)
+        self.flags = ["-q"] if verbose < 1 else ["-v"] * verbose
+        # the children reach a bus play made or probed: a hundred of them starting at once
+        # on two cores are given as long as the world gives them to join
+        self.common = ["--session", o.session, "--connect-timeout", f"{STARTUP_TIMEOUT_S:g}",
+                       *(["--zenoh-config", o.zenoh_config] if o.zenoh_config else [])]
+        # a game with a bus of its own: the world is its router, so a tick goes from the
+        # world straight to each agent and its state straight back (two hops, not four
+        # through a router process in between)
+        self.listen, self.endpoint, self.port = own_bus(o)
+        self.game_args = ["--config", o.config] + (["--robots", str(o.robots)]
+                                                   if o.robots else [])
+
+    def start(self, role: str, ident: str, argv: list[str]) -> Any:
+        """A child on the game's bus: ``clickswarm [-q] ARGV --connect ENDPOINT ...``."""
+        return self.children.start(role, ident, [*self.flags, *argv, "--connect",
+                                                 self.endpoint, *self.common])
+
+    def start_world(self, record: str | None, summary_file: Path) -> Any:
+        """The world (the bus's router, unless the game joins one), once it listens; it
+        waits for the recorder, the tracker and a scripted operator, if there are."""
+        o = self.o
+        wait_for = (["recorder"] if record else []) + (["tracker"] if o.tracker else []) + \
+            ([f"operator:scripted-{o.operator.removeprefix('scripted:')}"]
+             if o.operator not in (None, "web") else [])
+        argv = ["world", *argv_of(world_of(o, tuple(wait_for), str(summary_file)))]
+        if self.listen is None:
+            world = self.start("world", "world", argv)
+        else:
+            world = self.children.start("world", "world", [
+                *self.flags, *argv, "--listen", self.listen, *self.common])
+        if self.port is not None:
+            wait_port(self.port)
+        print(listen_in(self.endpoint, o.session, o.zenoh_config), file=sys.stderr, flush=True)
+        return world
+
+    def start_watchers(self, record: str | None) -> None:
+        """The recorder, the tracker and the operator the game has."""
+        o = self.o
+        if record:
+            self.start("recorder", "recorder", ["record", "--out", record, "--config",
+                                                o.config, *(["--viewer", o.viewer]
+                                                            if o.viewer else [])])
+        if o.tracker:
+            self.start("tracker", "tracker", [
+                "tracker", "--source", o.tracker, "--config", o.config, "--seed", str(o.seed),
+                "--scale", str(o.tracker_scale),
+                *(["--grid", o.tracker_grid] if o.tracker_grid else [])])
+        if o.operator == "web":
+            self.start("operator", "web", ["operator", "--port", str(o.port), *self.game_args,
+                                           *(["--mined", o.mined] if o.mined else [])])
+        elif o.operator is not None:
+            persona = o.operator.removeprefix("scripted:")
+            self.start("operator", f"scripted-{persona}", [
+                "operator", "--scripted", persona, "--seed", str(o.seed), *self.game_args])
+
+    def start_robot(self, robot: str, policy: str) -> int:
+        """A robot's agent (and its stand-in ROS 2 base, with ``--drive ros2``); its pid."""
+        o = self.o
+        if o.drive == "ros2" and robot not in o.agents:
+            self.start("ros2-robot", robot, ["ros2-robot", *argv_of(
+                derive(RobotOptions, o, namespace=f"/{robot}", robot=robot))])
+        return int(self.start("agent", robot, ["agent", *argv_of(
+            agent_of(robot, o, policy))]).pid)
+
+    def wait_for_world(self, world: Any, summary_file: Path) -> dict[str, Any]:
+        """The world's summary once it ends; a child that crashed first is a RuntimeError."""
+        while world.exitcode is None:
+            crash = self.children.crashed()
+            if crash is not None:
+                raise RuntimeError(crash)
+            world.join(0.05)
+        if world.exitcode != 0 or not summary_file.exists():
+            raise RuntimeError(self.children.crashed() or
+                               f"world exited with status {world.exitcode}")
+        return dict(json.loads(summary_file.read_text()))
 
 
 def wait_until(ready: Callable[[], object], children: Children, what: str,
