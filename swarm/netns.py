@@ -124,12 +124,15 @@ class Hosts:
         ip("-n", self.ns["r"], "link", "set", self.cable[link][0], "up" if up else "down")
 
     def run(self, host: str, *argv: str, log: Path) -> subprocess.Popen:
-        """Start ``clickswarm -v ARGV`` on ``host`` (stderr to ``log``); ``stop()`` ends it.
-        ``ip netns exec`` execs the command, so the pid is the clickswarm process's."""
-        with open(log, "w") as err:
-            proc = subprocess.Popen(["ip", "netns", "exec", self.ns[host], sys.executable,
-                                     "-m", "clickswarm", "-v", *argv], cwd=ROOT,
-                                    stdout=subprocess.DEVNULL, stderr=err, text=True)
+        """Start ``clickswarm -v ARGV`` on ``host`` (stderr to ``log``); ``stop()`` ends it."""
+        return self.exec(host, [sys.executable, "-m", "clickswarm", "-v", *argv], log)
+
+    def exec(self, host: str, command: list[str], log: Path) -> subprocess.Popen:
+        """Start ``command`` on ``host`` (stdout and stderr to ``log``); ``stop()`` ends it.
+        ``ip netns exec`` execs the command, so the pid is the command's."""
+        with open(log, "w") as out:
+            proc = subprocess.Popen(["ip", "netns", "exec", self.ns[host], *command], cwd=ROOT,
+                                    stdout=out, stderr=subprocess.STDOUT, text=True)
         self.procs.append(proc)
         return proc
 

@@ -1,7 +1,8 @@
-"""How ``clickswarm experiment`` plays its games: sequentially, ``--jobs 2`` and on a Dask
-cluster the same games; a run killed halfway and resumed gives the tables of a run in
-one go; a changed policy file is played again; a failed game is reported and played
-again on --resume; parameters as conditions; bad input one line."""
+"""How ``clickswarm experiment`` plays its games: sequentially, ``--jobs 2``, on a Dask
+cluster and on Dask workers on two network-namespace hosts the same games; a run killed
+halfway and resumed gives the tables of a run in one go; a changed policy file is played
+again; a failed game is reported and played again on --resume; parameters as conditions;
+bad input one line."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import psutil
 import pytest
@@ -22,6 +24,8 @@ from deploy import runner
 from deploy.conditions import parse_conditions
 from deploy.experiment import Run, run_experiment
 from deploy.store import GAMES_JSONL
+from swarm.localhost import wait_for
+from swarm.netns import Hosts, netns_available
 from swarm_launch.launch import comparable
 
 CONFIG = "intersect"
@@ -84,6 +88,46 @@ def test_jobs_and_dask_play_the_games_sequential_play(sequential, tmp_path):
     for condition, policy in (("all-fixed", "fixed"), ("ttc", "ttc")):
         golden = json.loads((GOLDEN / "games" / f"{CONFIG}-{policy}.json").read_text())
         assert want[(condition, CONFIG, 7)] == golden  # its own bus session: the same game
+
+
+def test_dask_workers_on_two_namespace_hosts_play_the_same_games(sequential, tmp_path):
+    """The scheduler on host r, a worker on each of hosts a and b (each game played there,
+    on that host's loopback), the experiment here: the sequential run's games."""
+    why = netns_available()
+    if why:
+        pytest.skip(why)
+    hosts, port = Hosts(("a", "b")), 18786
+    try:
+        hosts.build()
+        dask = [sys.executable, "-m", "distributed.cli.dask_scheduler"]
+        hosts.exec("r", [*dask, "--host", "0.0.0.0", "--port", str(port), "--no-dashboard"],
+                   tmp_path / "scheduler.log")
+        for h in ("a", "b"):
+            hosts.exec(h, [sys.executable, "-m", "distributed.cli.dask_worker",
+                           f"tcp://{hosts.addr(h, 1)}:{port}", "--nworkers", "1",
+                           "--nthreads", "1", "--no-dashboard", "--name", f"host-{h}"],
+                       tmp_path / f"worker-{h}.log")
+        address = f"tcp://{hosts.addr('t', 1)}:{port}"  # the scheduler, from here
+        with wait_for(lambda: _client(address), 60.0, "no Dask scheduler answered") as client:
+            client.wait_for_workers(2, timeout=60)
+            where = {w["name"]: w["host"] for w in client.scheduler_info()["workers"].values()}
+        assert where == {"host-a": hosts.addr("a", 2), "host-b": hosts.addr("b", 2)}
+        experiment(tmp_path / "hosts", "--dask", address)
+    finally:
+        hosts.destroy()
+    got = games_of(tmp_path / "hosts")
+    assert got == games_of(sequential), differences(got, games_of(sequential))
+    assert (tmp_path / "hosts" / "rrd" / "all-fixed_intersect_6.rrd").stat().st_size > 0
+
+
+def _client(address: str) -> Any:
+    """A Dask client of the scheduler at ``address`` once it answers, else None."""
+    from distributed import Client
+
+    try:
+        return Client(address, timeout="2s")
+    except OSError:
+        return None
 
 
 def differences(got: dict, want: dict, at: str = "") -> dict[str, tuple]:
