@@ -5,8 +5,9 @@ bus stream it holds (payloads and liveliness changes, in arrival order), then
 feeds that stream to :class:`swarm.recording.recorder.Recorder` in a child process,
 as the recorder's loop would: ``handle`` for each sample, ``write`` and a flush of the
 file once ``FLUSH_SIM_S`` of sim time went by, robot visuals once every
-``VISUALS_S`` of wall time at ``--speed`` times real time. No bus, no other
-process: only the recorder's own work. Prints, per run (the median of
+``VISUALS_FILE_S`` of wall time (recording to the file alone; a tree without it:
+``VISUALS_S``) at ``--speed`` times real time. No bus, no other process: only the
+recorder's own work. Prints, per run (the median of
 ``--repeats`` games):
 
 - handle: main-thread CPU in ``handle`` per message;
@@ -74,11 +75,13 @@ def run_worker(stream: Path, config: str, repeats: int, speed: float, out: Path)
              json.loads(stream.read_text())]
     game = arena.load_game(config)
     keys = bus.Keys(SESSION)
+    visuals_s = getattr(recorder, "VISUALS_FILE_S", recorder.VISUALS_S)  # no live viewer
     runs = []
     for _ in range(repeats):
         rec = open_stream(str(out), None, game.arena)
         r = recorder.Recorder(rec, keys, game)
-        flush_s, flushes, next_visuals = 0.0, 0, 0.0
+        # the first visuals once visuals_s went by, as in the loop
+        flush_s, flushes, next_visuals = 0.0, 0, visuals_s * speed
         cpu0, main0 = time.process_time(), time.thread_time()
         for item in items:
             r.handle(*item)
@@ -86,7 +89,7 @@ def run_worker(stream: Path, config: str, repeats: int, speed: float, out: Path)
                 t0 = time.thread_time()
                 visuals = r.t_s >= next_visuals
                 if visuals:
-                    next_visuals = r.t_s + recorder.VISUALS_S * speed
+                    next_visuals = r.t_s + visuals_s * speed
                 r.write(visuals)
                 rec.flush(timeout_sec=5.0)
                 flush_s += time.thread_time() - t0

@@ -10,9 +10,17 @@ Crash safety: buffered rows are written and the stream flushed to the file
 (on a thread of its own, :class:`DiskFlusher`, which then reports what is on disk)
 once ``FLUSH_SIM_S`` of sim time went by (but at most every ``FLUSH_S`` = 2 ms
 of wall time) or every ``FLUSH_MAX_S`` of wall time (:func:`_due`), so a recorder
-killed with SIGKILL loses about 0.25-0.5 s of sim time in a lockstep game running 50x
-real time, and at most 0.25 s in a realtime one. Robots, text logs and the closest pair
-distance, which the reader does not need, are written at most every ``VISUALS_S``.
+killed with SIGKILL loses less than the world's slack of 0.9 s of sim time in a lockstep
+game, and at most 0.25 s in a realtime one. Robots, text logs and the closest pair
+distance, which the reader does not need, are written at most every ``VISUALS_S`` to a
+live viewer, every ``VISUALS_FILE_S`` to the file alone.
+
+What a recording costs is mostly per write, not per message (bench/recorder_cpu.py):
+each write is a few calls into pyarrow and rerun, tens of us each once their code is out
+of the CPU's caches, and a trip through rerun's threads to the file. So a write holds as
+many rows as crash safety lets it (``FLUSH_SIM_S``, visuals ``VISUALS_FILE_S``), its
+columns are built in as few calls as will do, and :meth:`Recorder.handle` keeps rows that
+the garbage collector does not track, not the messages.
 The recorder stops on SIGINT/SIGTERM or after recording the Event ``game_end``, and
 then finalizes the file (footer). ``clickswarm record`` runs ``NICE`` nicer than the
 game (``--nice``).
@@ -21,7 +29,6 @@ game (``--nice``).
 from __future__ import annotations
 
 import argparse
-import functools
 import itertools
 import logging
 import os
@@ -32,6 +39,7 @@ from collections.abc import Callable, Sequence
 from pathlib import Path as FilePath
 from typing import Any
 
+import msgspec
 import numpy as np
 
 from swarm import arena as arena_mod
@@ -57,19 +65,26 @@ from swarm.recording.rerun_log import (
     log_scalars,
     log_texts,
     open_stream,
+    rgba,
     set_times,
 )
 
 log = logging.getLogger(__name__)
 
+IDLE_RGBA, TRUTH_RGBA = rgba(IDLE), rgba(TRUTH_COLOUR)
+
 # at most this often (wall time) ...: the world stays within RECORDER_SLACK_S (0.9 s) of
-# sim time of what the recorder reported, so at 60x real time the report of every
-# FLUSH_SIM_S has 0.65 sim s = 11 ms of wall time to come, write and flush included
+# sim time of what the recorder reported; a write every half of it leaves the report the
+# other half to come, write and flush included (at 60x real time 0.45 sim s = 7.5 ms)
 FLUSH_S = 0.002
-FLUSH_SIM_S = 0.25  # ... once this much sim time went by ...
+FLUSH_SIM_S = 0.45  # ... once this much sim time went by ...
 STATUS_KEY = "recorder/status"
 FLUSH_MAX_S = 0.25  # ... or this much wall time (realtime games: 4 flushes a second)
-VISUALS_S = 0.25  # robot visuals (not needed to read the file back) at most this often
+# robot visuals (not needed to read the file back) at most this often to a live viewer ...
+VISUALS_S = 0.25
+# ... and to the file alone, which no one watches grow: each write of them costs a few ms
+# (an archetype's columns and a send per entity), the rows they hold almost nothing
+VISUALS_FILE_S = 1.0
 # ``clickswarm record`` runs this much nicer than the game: in lockstep it is no part of the
 # tick's critical path (the world waits for it only RECORDER_SLACK_S behind), so its work
 # goes where the world and the agents leave a core idle instead of between them
@@ -82,24 +97,39 @@ class Snapshot(Stamped, frozen=True):
     positions: tuple[tuple[float, float], ...]
 
 
+ROUTES = 4096  # keys a recorder remembers (it forgets them all past this many)
+
+
+class Route(msgspec.Struct, frozen=True, gc=False):
+    """What :meth:`Recorder.handle` needs to know of a key, found once per key: its key
+    relative to the session, the message it carries (None: none), whether that has a
+    tick (``seq``) and a sim time (``t_s``) of its own and whether it is drawn."""
+
+    rel: str
+    cls: type[messages.Message] | None
+    has_seq: bool = False
+    has_t_s: bool = False
+    drawn: bool = False
+
+
 class Recorder:
     """Turns bus samples into rows and visuals; owns no zenoh state.
 
     :meth:`handle` decodes each sample strictly (a malformed one is dropped and
-    counted, never recorded) and keeps a row of it, and the message itself when it is
-    drawn; :meth:`write` hands the rows to rerun in columns built once per write for
+    counted, never recorded) and keeps a row of it, and when it is drawn the rows of its
+    visuals (points, strips, text), not the message: a row is a Struct the garbage
+    collector does not track, while each message kept until the next write was one more
+    object for every collection to scan (keeping them doubled what a sample cost).
+    :meth:`write` hands the rows to rerun in columns built once per write for
     all entities (:func:`~swarm.recording.rerun_log.send_grouped`: rerun's Python costs
-    per call more than per row), and with visuals turns the kept messages into points,
-    strips and text in one go (one warm loop instead of a bit of work between every two
-    waits for the bus). A robot state's pose is drawn once:
-    on ``robots/<id>/pose`` when the team steers by it, else (tracked) on
+    per call more than per row), the visuals' only when asked. A robot state's pose is
+    drawn once: on ``robots/<id>/pose`` when the team steers by it, else (tracked) on
     ``robots/<id>/truth``, beside the tracker's."""
 
     def __init__(self, rec: Any, keys: bus.Keys, game: arena_mod.GameConfig | None) -> None:
         self.rec = rec
         self.keys = keys
-        # asked once per sample, and keys repeat (message_type is cached alike)
-        self._relative = functools.lru_cache(maxsize=4096)(keys.relative)
+        self._routes: dict[str, Route] = {}  # by full key: keys repeat
         self.drops = messages.DropCounter("recorder")
         self.arrival = itertools.count()
         self.tick = 0
@@ -107,17 +137,16 @@ class Recorder:
         self.recorded = 0
         self.poses: dict[str, tuple[float, float]] = {}  # the latest, for the closest pair
         self.modes: dict[str, tuple[str, str]] = {}
-        self._colours: dict[str, tuple[int, int, int]] = {}
+        self._colours: dict[str, int] = {}  # rgba() of each robot's mode
         self._payloads: list[BusRow] = []
         self._alive: list[BusRow] = []
         self._robots: defaultdict[str, list[RobotRow]] = defaultdict(list)
         self._texts: defaultdict[str, list[TextRow]] = defaultdict(list)
         self._paths: defaultdict[str, list[PathRow]] = defaultdict(list)
         self._entities: dict[str, str] = {}
-        self._drawn: list[tuple[BusRow, Any]] = []  # messages to draw, with their rows
         self._closest: list[Snapshot] = []
-        self._visuals: dict[type, Callable[[str, Any, int, int, float], None]] = {
-            m.Tick: self._on_tick, m.Pose: self._on_pose, m.RobotState: self._on_state,
+        self._visuals: dict[type, Callable[[BusRow, Any], None]] = {
+            m.Tick: self._on_tick, m.Pose: self._on_pose_message, m.RobotState: self._on_state,
             m.Path: self._on_text, m.Command: self._on_text, m.RightOfWay: self._on_text,
             m.Event: self._on_text}
         self.flushed_t_s = 0.0
@@ -125,39 +154,55 @@ class Recorder:
         if game is not None:
             log_arena(rec, game)
 
+    def _route(self, key: str) -> Route:
+        if len(self._routes) >= ROUTES:
+            self._routes.clear()
+        rel = self.keys.relative(key)
+        cls = bus.message_type(rel)
+        fields = getattr(cls, "__struct_fields__", ())
+        route = self._routes[key] = Route(rel, cls, "seq" in fields, "t_s" in fields,
+                                          cls in self._visuals)
+        return route
+
     def handle(self, kind: str, key: str, payload: bytes) -> bool:
         """Record one sample; True when it was the Event ``game_end``."""
-        rel = self._relative(key)
+        route = self._routes.get(key) or self._route(key)
+        rel = route.rel
         if rel == STATUS_KEY:
             return False  # its own report: what it says is in the file already
         if kind.startswith("liveliness"):
             self._alive.append(BusRow(next(self.arrival), self.tick, self.t_s, rel,
                                       kind.rsplit(":", 1)[-1]))
             return False
-        cls = bus.message_type(rel)
+        cls = route.cls
         if cls is None:
             self.drops.drop(rel, "no message type for this key")
             return False
-        msg = self.drops.decode(cls, rel, payload)
-        if msg is None:
+        try:  # the route knows which fields the message has
+            msg: Any = messages.decode(cls, payload)
+        except messages.MessageError as exc:
+            self.drops.drop(rel, exc)
             return False
-        if isinstance(msg, m.Tick):
+        if cls is m.Tick:
             self.tick, self.t_s = msg.seq, msg.t_s
-        t_s = getattr(msg, "t_s", self.t_s)
-        tick = getattr(msg, "seq", self.tick)  # a per-tick message's own tick
-        arrival = next(self.arrival)
-        row = BusRow(arrival, tick, t_s, rel, payload.decode())
+        # a per-tick message's own tick and time
+        row = BusRow(next(self.arrival), msg.seq if route.has_seq else self.tick,
+                     msg.t_s if route.has_t_s else self.t_s, rel, payload.decode())
         self._payloads.append(row)
         self.recorded += 1
-        if cls in self._visuals:
-            self._drawn.append((row, msg))
-        return isinstance(msg, m.Event) and msg.kind == "game_end"
+        if route.drawn:  # now, so that only rows (which the GC does not track) are kept
+            self._visuals[cls](row, msg)
+        return cls is m.Event and msg.kind == "game_end"
 
-    def _on_tick(self, rel: str, msg: m.Tick, arrival: int, tick: int, t_s: float) -> None:
+    def _on_tick(self, row: BusRow, msg: m.Tick) -> None:
         if len(self.poses) >= 2:
-            self._closest.append(Snapshot(arrival, tick, t_s, tuple(self.poses.values())))
+            self._closest.append(Snapshot(row.arrival, row.tick, row.t_s,
+                                          tuple(self.poses.values())))
 
-    def _on_pose(self, rel: str, msg: m.Pose, arrival: int, tick: int, t_s: float) -> None:
+    def _on_pose_message(self, row: BusRow, msg: m.Pose) -> None:
+        self._on_pose(row.key, msg, row)
+
+    def _on_pose(self, rel: str, msg: m.Pose, row: BusRow) -> None:
         truth = rel.endswith("/truth")
         if not truth or msg.robot not in self.poses:
             self.poses[msg.robot] = (msg.x_m, msg.y_m)
@@ -167,32 +212,32 @@ class Recorder:
             if not truth:
                 log_robot_label(self.rec, entity, msg.robot)
         if truth:
-            radius, colour = arena_mod.ROBOT_RADIUS_M / 3, TRUTH_COLOUR
+            radius, colour = arena_mod.ROBOT_RADIUS_M / 3, TRUTH_RGBA
         else:
-            radius, colour = arena_mod.ROBOT_RADIUS_M, self._colours.get(msg.robot, IDLE)
-        self._robots[entity].append(RobotRow(arrival, tick, t_s, msg.x_m, msg.y_m, msg.yaw_rad,
-                                             radius, colour))
+            radius, colour = arena_mod.ROBOT_RADIUS_M, self._colours.get(msg.robot, IDLE_RGBA)
+        self._robots[entity].append(RobotRow(row.arrival, row.tick, row.t_s, msg.x_m, msg.y_m,
+                                             msg.yaw_rad, radius, colour))
 
-    def _on_state(self, rel: str, msg: m.RobotState, arrival: int, tick: int,
-                  t_s: float) -> None:
-        drawn = m.poses_of(rel, msg)  # drawn as if they came on their own keys, but a
-        if len(drawn) == 2:  # truth that is also the pose others steer by only once
-            drawn = drawn[1:]
-        for key, pose in drawn:
-            self._on_pose(key, pose, arrival, tick, t_s)
+    def _on_state(self, row: BusRow, msg: m.RobotState) -> None:
+        # its pose drawn once, as if it came on its own key (m.poses_of): the pose others
+        # steer by, robot/<id>/pose, unless the robot is tracked; then the simulated truth
+        pose = msg.pose
+        if pose is not None and not (msg.tracked and pose.source != "sim"):
+            self._on_pose(f"robot/{msg.robot}/{'truth' if msg.tracked else 'pose'}", pose, row)
         mode = (msg.mode, msg.paused_by)
         if self.modes.get(msg.robot) != mode:
             self.modes[msg.robot] = mode
-            self._colours[msg.robot] = colour_of(*mode)
+            self._colours[msg.robot] = rgba(colour_of(*mode))
             self._texts[f"log/state/{msg.robot}"].append(TextRow(
-                arrival, tick, t_s, f"{msg.robot} {msg.mode}"
+                row.arrival, row.tick, row.t_s, f"{msg.robot} {msg.mode}"
                 + (f" by {msg.paused_by}" if msg.paused_by else "") + f" ({msg.goal})", "INFO"))
 
-    def _on_text(self, rel: str, msg: Any, arrival: int, tick: int, t_s: float) -> None:
+    def _on_text(self, row: BusRow, msg: Any) -> None:
         """Paths, and commands, right of way and events as text logs."""
+        rel = row.key
         if isinstance(msg, m.Path):
             self._paths["robots/" + rel.removeprefix("robot/")].append(
-                PathRow(arrival, tick, t_s, msg))
+                PathRow(row.arrival, row.tick, row.t_s, msg))
             return
         if isinstance(msg, m.Command):
             target = msg.robot or ("fleet" if rel == "fleet/cmd" else rel.split("/")[1])
@@ -205,7 +250,7 @@ class Recorder:
         else:
             entity, level = "log/events", "ERROR" if msg.kind == "collision" else "INFO"
             text = f"{msg.kind} {' '.join(msg.robots)}".strip()
-        self._texts[entity].append(TextRow(arrival, tick, t_s, text, level))
+        self._texts[entity].append(TextRow(row.arrival, row.tick, row.t_s, text, level))
 
     def flush(self, visuals: bool = True) -> None:
         """Write the buffered rows (and robot visuals) and push everything to the file."""
@@ -234,12 +279,7 @@ class Recorder:
             log_scalar(self.rec, "recorder/dropped", float(self.drops.total))
 
     def _write_visuals(self) -> None:
-        """Draw the kept messages, then hand robots, text logs, paths and the closest pair
-        distance to the stream."""
-        on = self._visuals
-        for row, msg in self._drawn:
-            on[type(msg)](row.key, msg, row.arrival, row.tick, row.t_s)
-        self._drawn = []
+        """Hand robots, text logs, paths and the closest pair distance to the stream."""
         log_robots(self.rec, self._robots)
         log_texts(self.rec, self._texts)
         log_paths(self.rec, self._paths)
@@ -342,7 +382,8 @@ def main(options: bus.BusOptions, out: str, viewer: str | None, config: str | No
         status = session.declare_publisher(keys(STATUS_KEY))
         flusher = DiskFlusher(rec, lambda s: status.put(messages.encode(s)))
         try:
-            _loop(inbox, recorder, stop, lambda: flusher.request(recorder.status()))
+            _loop(inbox, recorder, stop, lambda: flusher.request(recorder.status()),
+                  VISUALS_S if viewer else VISUALS_FILE_S)
         finally:
             flusher.close()
             token.undeclare()
@@ -361,7 +402,9 @@ def _due(recorder: Recorder, last: float) -> float:
 
 
 def _loop(inbox: bus.Inbox, recorder: Recorder, stop: threading.Event,
-          report: Callable[[], None]) -> None:
+          report: Callable[[], None], visuals_s: float = VISUALS_S) -> None:
+    """Take in samples, write (visuals at most every ``visuals_s``) and ``report`` when
+    :func:`_due`, until ``stop`` or the game's end."""
     last = last_visuals = time.monotonic()
     while not stop.is_set():
         item = inbox.get(timeout=max(0.0, _due(recorder, last) - time.monotonic()))
@@ -370,7 +413,7 @@ def _loop(inbox: bus.Inbox, recorder: Recorder, stop: threading.Event,
             return
         now = time.monotonic()
         if now >= _due(recorder, last):
-            visuals = now - last_visuals >= VISUALS_S
+            visuals = now - last_visuals >= visuals_s
             recorder.write(visuals)
             report()
             last = now

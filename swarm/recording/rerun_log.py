@@ -21,6 +21,7 @@ Each temporal row is on the timelines ``arrival`` (sequence), ``tick`` (sequence
 
 from __future__ import annotations
 
+import functools
 import logging
 import uuid
 from collections.abc import Callable, Iterable, Mapping, Sequence
@@ -73,13 +74,14 @@ class BusRow(Stamped, frozen=True):
 
 
 class RobotRow(Stamped, frozen=True):
-    """A robot's pose as drawn: a point of ``radius_m`` with a heading arrow."""
+    """A robot's pose as drawn: a point of ``radius_m`` with a heading arrow, in colour
+    ``rgba`` (:func:`rgba`)."""
 
     x_m: float
     y_m: float
     yaw_rad: float
     radius_m: float
-    rgb: RGB
+    rgba: int
 
 
 class PathRow(Stamped, frozen=True):
@@ -194,6 +196,13 @@ def colour_of(mode: str, paused_by: str) -> RGB:
     return MODE_COLOURS.get(mode, IDLE)
 
 
+def rgba(rgb: RGB) -> int:
+    """An opaque colour as rerun packs it, ``0xRRGGBBAA``: a column of these is one array
+    (rerun converts a column of ``(r, g, b)`` triples row by row)."""
+    r, g, b = rgb
+    return r << 24 | g << 16 | b << 8 | 0xFF
+
+
 # --- columns: many rows in one call ------------------------------------------------------------
 
 class Column:
@@ -215,9 +224,11 @@ class Column:
 
 
 def time_columns(rows: Sequence[Stamped]) -> list[Column]:
-    """The three timelines of many rows. Sim times are rounded to nanoseconds as
-    :func:`set_times` rounds them (``rr.TimeColumn`` converts a list of durations one by
-    one in Python, 2 us a row, and truncates an array of float seconds)."""
+    """The three timelines of many rows, an array each in one pyarrow call (a call into
+    pyarrow costs tens of us when its code is out of the CPU's caches, more than the rows
+    of a write). Sim times are rounded to nanoseconds as :func:`set_times` rounds them
+    (``rr.TimeColumn`` converts a list of durations one by one in Python, 2 us a row,
+    and truncates an array of float seconds)."""
     import pyarrow as pa
 
     return [Column(ARRIVAL, pa.array([r.arrival for r in rows], pa.int64())),
@@ -225,14 +236,29 @@ def time_columns(rows: Sequence[Stamped]) -> list[Column]:
             Column("sim_time", pa.array([round(r.t_s * 1e9) for r in rows], pa.duration("ns")))]
 
 
+@functools.lru_cache(maxsize=256)  # a write has about as many rows as the one before
+def unit_offsets(n: int) -> Any:
+    """The offsets of ``n`` one-element lists (a component column of one value a row)."""
+    import pyarrow as pa
+
+    return pa.array(range(n + 1), pa.int32())
+
+
+@functools.lru_cache(maxsize=64)
+def descriptor(component: str) -> Any:
+    """Rerun's descriptor of a component of no archetype (``key``, ``payload``)."""
+    import rerun as rr
+
+    return rr.ComponentDescriptor(component)
+
+
 def text_column(name: str, values: Sequence[str]) -> Column:
     """One text value per row of component ``name``: what ``rr.AnyValues.columns`` makes,
     in two pyarrow calls (a third of its cost)."""
     import pyarrow as pa
-    import rerun as rr
 
-    return Column(rr.ComponentDescriptor(name), pa.ListArray.from_arrays(
-        pa.array(range(len(values) + 1), pa.int32()), pa.array(values, pa.string())))
+    return Column(descriptor(name), pa.ListArray.from_arrays(unit_offsets(len(values)),
+                                                             pa.array(values, pa.string())))
 
 
 def send_grouped(rec: Any, groups: Mapping[str, Sequence[R]],
@@ -249,7 +275,8 @@ def send_grouped(rec: Any, groups: Mapping[str, Sequence[R]],
     start = 0
     for entity in entities:
         n = len(groups[entity])
-        sliced = [Column(name, values.slice(start, n)) for name, values in built]
+        sliced = [Column(name, values if n == len(rows) else values.slice(start, n))
+                  for name, values in built]
         rec.send_columns(entity, indexes=sliced[:3], columns=sliced[3:])
         start += n
 
@@ -282,11 +309,11 @@ def set_times(rec: Any, arrival: int, tick: int, t_s: float) -> None:
 
 
 def log_raw(rec: Any, entity: str, component: str, rows: Sequence[BusRow]) -> None:
-    """Many bus samples at once (about 1 us a row, not 50): the key and the value of each,
-    the value as component ``component``."""
-    send_grouped(rec, {entity: rows}, lambda rows: [text_column(KEY, [r.key for r in rows]),
-                                                     text_column(component,
-                                                                 [r.value for r in rows])])
+    """Many bus samples in one call (about 1 us a row, not 50): the key and the value of
+    each, the value as component ``component``."""
+    rec.send_columns(entity, indexes=time_columns(rows),
+                     columns=[text_column(KEY, [r.key for r in rows]),
+                              text_column(component, [r.value for r in rows])])
 
 
 def log_robot_label(rec: Any, entity: str, robot: str) -> None:
@@ -300,13 +327,14 @@ def log_robots(rec: Any, robots: Mapping[str, Sequence[RobotRow]]) -> None:
     import rerun as rr
 
     def columns(rows: list[RobotRow]) -> list[Any]:
-        x, y, yaw, radius = np.array([(r.x_m, r.y_m, r.yaw_rad, r.radius_m) for r in rows],
-                                     dtype=np.float64).T
+        x, y, yaw, radius = (np.array(values, np.float64) for values in (
+            [r.x_m for r in rows], [r.y_m for r in rows], [r.yaw_rad for r in rows],
+            [r.radius_m for r in rows]))
         xy = np.column_stack([x, -y])  # see up()
         heading = 2 * radius[:, None] * np.column_stack([np.cos(yaw), -np.sin(yaw)])
-        rgb = np.array([r.rgb for r in rows], dtype=np.uint8)
-        return [*rr.Points2D.columns(positions=xy, radii=radius, colors=rgb),
-                *rr.Arrows2D.columns(origins=xy, vectors=heading, colors=rgb)]
+        colours = np.array([r.rgba for r in rows], np.uint32)
+        return [*rr.Points2D.columns(positions=xy, radii=radius, colors=colours),
+                *rr.Arrows2D.columns(origins=xy, vectors=heading, colors=colours)]
 
     send_grouped(rec, robots, columns)
 
