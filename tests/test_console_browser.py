@@ -184,3 +184,47 @@ PANEL = """() => Object.fromEntries(Array.from(document.querySelectorAll("#robot
 def _at(page, robot: str) -> tuple[float, float]:
     xy = page.evaluate(f"clickswarm.robotClientXY('{robot}')")
     return xy["x"], xy["y"]
+
+
+def test_two_console_games_in_a_row_on_one_port():
+    """``play --operator web --port P``, a page loaded, the game to its end; then the same
+    again on P at once: the first console's closed connections (TIME-WAIT) do not make
+    play refuse the port, and the second page gets the second game."""
+    from playwright.sync_api import sync_playwright
+
+    port = free_port()
+    with sync_playwright() as p:
+        browser = launch_chromium(p)
+        try:
+            for game in (1, 2):
+                proc = subprocess.Popen(
+                    [sys.executable, "-m", "clickswarm", "play", "--config", "intersect",
+                     "--operator", "web", "--port", str(port), "--speed", "4", "--seed",
+                     str(game)], env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                    text=True)
+                try:
+                    wait_for(lambda: _serves(port), 60.0, f"game {game}'s console")
+                    page = browser.new_page()
+                    page.goto(f"http://127.0.0.1:{port}/")
+                    page.wait_for_function("window.clickswarm && window.clickswarm.ready()",
+                                           timeout=20_000)
+                    page.wait_for_function("Object.keys(clickswarm.game.states).length === 2",
+                                           timeout=20_000)
+                    out, err = proc.communicate(timeout=120)
+                    assert proc.returncode == 0, err
+                    assert "mission complete" in out, out
+                    page.close()
+                finally:
+                    stop_process(proc)
+        finally:
+            browser.close()
+
+
+def _serves(port: int) -> bool:
+    import urllib.request
+
+    try:
+        with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=2) as reply:
+            return reply.status == 200
+    except OSError:
+        return False
