@@ -45,6 +45,7 @@ from deploy.runner import GameTask, Played
 from deploy.store import GAMES_JSONL, GameStore, Key, policy_of
 from deploy.tables import CORE_COLUMNS, tables_markdown, team_row
 from swarm import commandline
+from swarm.options import check_speed
 
 log = logging.getLogger(__name__)
 
@@ -98,6 +99,11 @@ class Run:
     jobs: int = 1
     dask: str | None = None  # a Dask scheduler's address
     resume: bool = False
+    speed: float | None = None  # realtime games at this many times real time; None: lockstep
+
+    def mode(self) -> str:
+        """As a game record says it: ``lockstep``, ``realtime x4``."""
+        return "lockstep" if self.speed is None else f"realtime x{self.speed:g}"
 
 
 def run_experiment(conditions: Sequence[Condition], configs: Sequence[str], games: int,
@@ -121,7 +127,8 @@ def run_experiment(conditions: Sequence[Condition], configs: Sequence[str], game
     runs = [(c, k, seed) for c in plan.conditions if not c.recordings
             for k in configs if c.runs_on(k) for seed in range(seed_base, seed_base + games)]
     with GameStore(out / GAMES_JSONL, run.resume) as store:
-        records, tasks = _to_play(plan, runs, store.kept, seed_base, record, max_sim_time_s)
+        records, tasks = _to_play(plan, runs, store.kept, seed_base, record, max_sim_time_s,
+                                  run.speed)
         failed = 0
         with Progress(len(tasks), progress or "", unit="game", quiet=progress is None) as bar:
             for played in runner.games(tasks, out, run.jobs, run.dask):
@@ -157,9 +164,11 @@ def file_stem(label: str) -> str:
 
 def _to_play(plan: Plan, runs: list[tuple[Condition, str, int]],
              kept: dict[Key, dict[str, Any]], seed_base: int, record: bool,
-             max_sim_time_s: float) -> tuple[dict[Key, dict[str, Any]], list[GameTask]]:
-    """The records of the games kept (played with the same policies and end; not failed)
-    and a task for each other game; one line per condition whose kept games are stale."""
+             max_sim_time_s: float, speed: float | None = None
+             ) -> tuple[dict[Key, dict[str, Any]], list[GameTask]]:
+    """The records of the games kept (played with the same policies, end and mode; not
+    failed) and a task for each other game; one line per condition whose kept games are
+    stale."""
     from swarm import policies
 
     records: dict[Key, dict[str, Any]] = {}
@@ -172,10 +181,12 @@ def _to_play(plan: Plan, runs: list[tuple[Condition, str, int]],
         robots = policies.parse_team(team, plan.robots[config])
         policy = hashes.setdefault(f"{team}|{config}", policy_of(robots, c.persona))
         fresh = {"condition": c.label, "spec": c.spec, "team": team, "config": config,
-                 "seed": seed, "policy": policy, "max_sim_time_s": max_sim_time_s}
+                 "seed": seed, "policy": policy, "max_sim_time_s": max_sim_time_s,
+                 "mode": Run(speed=speed).mode()}
         old = kept.get((c.label, config, seed))
         if old is not None and old.get("error") is None:
-            if old.get("policy") == policy and old.get("max_sim_time_s") == max_sim_time_s:
+            if all(old.get(k, "lockstep" if k == "mode" else None) == fresh[k]
+                   for k in ("policy", "max_sim_time_s", "mode")):
                 records[(c.label, config, seed)] = old
                 continue
             stale[c.label] = stale.get(c.label, 0) + 1
@@ -184,11 +195,11 @@ def _to_play(plan: Plan, runs: list[tuple[Condition, str, int]],
         tasks.append(GameTask(c.label, config, seed, team, c.persona, max_sim_time_s,
                               f"exp-{token}-{n}",
                               f"{file_stem(c.label)}_{config}_{seed}.rrd" if keep_rrd
-                              else None))
+                              else None, speed=speed))
     for label, n in stale.items():
         log.warning("%s: %d game(s) in %s were played with another policy or "
-                    "--max-sim-time than now (a policy file changed?); they are stale and "
-                    "are played again", label, n, GAMES_JSONL)
+                    "--max-sim-time or --mode than now (a policy file changed?); they are stale "
+                    "and are played again", label, n, GAMES_JSONL)
     return records, tasks
 
 
@@ -318,6 +329,11 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
                    "cell is, for the plots)")
     p.add_argument("--max-sim-time", default="600", metavar="S",
                    help="end a game at this sim time, s")
+    p.add_argument("--mode", choices=("lockstep", "realtime"), default="lockstep",
+                   help="lockstep: each game exact for its seed, as fast as it goes; "
+                   "realtime: on wall time, at --speed")
+    p.add_argument("--speed", metavar="S",
+                   help="realtime: sim seconds per wall second (0 < S <= 100; default: 1)")
     p.add_argument("--paper-conditions", action=argparse.BooleanOptionalAction, default=True,
                    help="add the conditions the paper's Tables 2 and 3 need and --policies "
                    "lacks: r1 alone on a player's mined policy, one of each on intersect and "
@@ -329,8 +345,8 @@ def add_commands(subparsers: argparse._SubParsersAction) -> None:
                    "'clickswarm[cluster]'); recordings come back into OUT/rrd/")
     p.add_argument("--resume", action="store_true",
                    help=f"keep the games OUT/{GAMES_JSONL} holds (played with the same policy "
-                   "files and --max-sim-time) and play only the others; without it the run "
-                   "starts anew")
+                   "files, --max-sim-time and --mode) and play only the others; without it "
+                   "the run starts anew")
 
 
 def run_experiment_command(args: argparse.Namespace) -> int:
@@ -341,6 +357,13 @@ def run_experiment_command(args: argparse.Namespace) -> int:
     if args.dask is not None and jobs > 1:
         raise ValueError(f"--jobs {jobs} with --dask {args.dask}: the Dask cluster's workers "
                          "play the games; give one or the other")
+    speed = None if args.mode == "lockstep" else 1.0
+    if args.speed is not None:
+        if args.mode == "lockstep":
+            raise ValueError(f"--speed {args.speed} in lockstep games, which go as fast as "
+                             "they can: --speed is for --mode realtime")
+        speed = parse_number("--speed", args.speed, float, 0.01)
+        check_speed(speed)
     conditions = parse_conditions(args.policies)
     configs = parse_configs(args.configs)
     # a kill (SIGTERM) ends the run as Ctrl-C does: the games in flight stopped, the
@@ -350,7 +373,7 @@ def run_experiment_command(args: argparse.Namespace) -> int:
         result = run_experiment(conditions, configs, games, args.out, seed_base, args.record,
                                 max_sim_time, progress="experiment",
                                 paper_tables=args.paper_conditions,
-                                run=Run(jobs, args.dask, args.resume))
+                                run=Run(jobs, args.dask, args.resume, speed))
     finally:
         signal.signal(signal.SIGTERM, previous)
     print(result.tables)

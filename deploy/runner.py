@@ -50,6 +50,10 @@ class GameTask:
     session: str  # the game's own bus session
     rrd: str | None  # record to OUT/rrd/<this>
     files: tuple[tuple[str, bytes], ...] = ()  # mined policy files, for a remote worker
+    speed: float | None = None  # realtime at this many times real time; None: lockstep
+
+    def mode(self) -> str:
+        return "lockstep" if self.speed is None else "realtime"
 
 
 @dataclass(frozen=True)
@@ -72,8 +76,9 @@ def play_local(task: GameTask, out: Path) -> Played:
     try:
         with contextlib.redirect_stderr(launcher_lines):
             summary = play(PlayOptions(
-                config=task.config, policy=task.team, seed=task.seed, mode="lockstep",
-                max_sim_time_s=task.max_sim_time_s, session=task.session,
+                config=task.config, policy=task.team, seed=task.seed, mode=task.mode(),
+                speed=task.speed or 1.0, max_sim_time_s=task.max_sim_time_s,
+                session=task.session,
                 record=str(rrd) if rrd else None,
                 operator=f"scripted:{task.persona}" if task.persona else None))
     except (RuntimeError, TimeoutError) as exc:
@@ -112,7 +117,8 @@ def play_remote(task: GameTask) -> Played:
         rrd = Path(tmp) / "game.rrd" if task.rrd else None
         argv = [sys.executable, "-m", "clickswarm", "-q", "play", "--config", task.config,
                 "--policy", _repoint(task.team, paths), "--seed", str(task.seed),
-                "--mode", "lockstep", "--max-sim-time", repr(task.max_sim_time_s),
+                "--mode", task.mode(), *(["--speed", repr(task.speed)] if task.speed else []),
+                "--max-sim-time", repr(task.max_sim_time_s),
                 "--session", task.session, "--json",
                 *(["--record", str(rrd)] if rrd else []),
                 *(["--operator", f"scripted:{task.persona}"] if task.persona else [])]

@@ -205,14 +205,26 @@ def test_a_changed_policy_file_is_played_again(tmp_path):
     one_split_policy(tmp_path / "policy.json", range_cm=20.0)
     done = experiment(out, "--resume", *flags, policies=f"mined:{policy}", games=1)
     assert ("all-mined: 1 game(s) in games.jsonl were played with another policy or "
-            "--max-sim-time than now (a policy file changed?); they are stale and are "
-            "played again") in done.stderr
+            "--max-sim-time or --mode than now (a policy file changed?); they are stale and "
+            "are played again") in done.stderr
     assert "(1 played, 0 kept from games.jsonl, 0 failed)" in done.stderr
     old, new = records(out)
     assert old == first[0] and old["policy"]["r1"] != new["policy"]["r1"]
     assert new["policy"]["r1"].startswith("mined:sha256:")
     done = experiment(out, "--resume", *flags, policies=f"mined:{policy}", games=1)
     assert "(0 played, 1 kept from games.jsonl, 0 failed)" in done.stderr
+
+
+def test_realtime_games_are_kept_apart_from_lockstep_ones_on_resume(tmp_path):
+    out = tmp_path / "run"
+    flags = ("--no-paper-conditions", "--mode", "realtime", "--speed", "8")
+    experiment(out, *flags, policies="fixed", games=1)
+    (first,) = records(out)
+    assert first["mode"] == "realtime x8" and first["summary"]["mode"] == "realtime"
+    assert first["summary"]["mission_complete"] is True
+    done = experiment(out, "--resume", "--no-paper-conditions", policies="fixed", games=1)
+    assert "(1 played, 0 kept from games.jsonl, 0 failed)" in done.stderr  # lockstep now
+    assert [r["mode"] for r in records(out)] == ["realtime x8", "lockstep"]
 
 
 def test_a_failed_game_is_one_line_and_played_again_on_resume(tmp_path, monkeypatch, caplog):
@@ -264,6 +276,7 @@ def test_parameters_are_conditions_and_the_default_is_the_game_itself(tmp_path):
      "'radius_cm'; expected one of range_cm (cm, 12 to 150, default 35)"),
     (["experiment", "--policies", "ttc:horizon_s=2,x"], "horizon_s='x' is not a number"),
     (["experiment", "--policies", "fixed", "--jobs", "0"], "--jobs is 0, expected at least 1"),
+    (["experiment", "--policies", "fixed", "--speed", "4"], "--speed 4 in lockstep games"),
     (["experiment", "--policies", "fixed", "--jobs", "2", "--dask", "tcp://127.0.0.1:1"],
      "--jobs 2 with --dask tcp://127.0.0.1:1"),
     (["experiment", "--policies", "fixed", "--configs", CONFIG, "--dask", "tcp://127.0.0.1:1"],
