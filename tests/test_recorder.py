@@ -383,3 +383,46 @@ def test_visuals_drawn_from_the_kept_messages(tmp_path: Path) -> None:
     assert column(out, "/log/events", "TextLog:level") == ["ERROR"]
     strips = column(out, "/robots/r1/path", "LineStrips2D:strips")
     assert strips == [[[1.0, -1.0], [2.0, -1.0]], []]  # an empty path clears the strip
+
+
+@pytest.mark.filterwarnings("ignore:RRD file has no footer")  # the killed file
+def test_a_killed_recording_is_drawn_from_its_bus_layer(tmp_path: Path) -> None:
+    """A file alone gets the visual layer at the end only: a recorder killed before has
+    none, and replay draws it from the bus layer, the same as the recorder's end would."""
+    import shutil
+
+    from swarm.recording import recorder, replay, rerun_log
+
+    keys = bus.Keys(SESSION)
+    stream = sample_stream()
+    whole, killed = tmp_path / "whole.rrd", tmp_path / "killed.rrd"
+    rec = rerun_log.open_stream(str(whole), None)
+    r = recorder.Recorder(rec, keys, None)
+    for i, (key, msg) in enumerate(stream):
+        r.handle("data", keys(key), m.encode(msg))
+        if i % 7 == 6:
+            r.write(visuals=False)  # the bus layer as the game goes, as recorder.main does
+    r.write(visuals=False)
+    rec.flush(timeout_sec=5.0)
+    shutil.copy(whole, killed)  # the file as SIGKILL would leave it: no footer, no visuals
+    r.flush()  # the end: the visual layer
+    rec.disconnect()
+    assert column(killed, "/robots/r1/pose", "Points2D:positions") == []
+    assert list(reader.read_messages(killed)) == stream
+    assert replay.drawn(str(whole), tmp_path / "none.rrd") == [str(whole)]  # it has them
+    side = tmp_path / "side.rrd"
+    assert replay.drawn(str(killed), side) == [str(killed), str(side)]
+    for entity, name in [("/robots/r1/pose", "Points2D:positions"),
+                         ("/robots/r1/pose", "Points2D:colors"),
+                         ("/robots/r2/truth", "Arrows2D:vectors"),
+                         ("/robots/r1/path", "LineStrips2D:strips"),
+                         ("/metrics/closest_pair_m", "Scalars:scalars"),
+                         ("/log/state/r1", "TextLog:text"), ("/log/commands", "TextLog:text"),
+                         ("/log/row/r2", "TextLog:text"), ("/log/events", "TextLog:level")]:
+        got = column(side, entity, name)
+        assert got and got == column(whole, entity, name), entity
+        assert column(side, entity, "sim_time") == column(whole, entity, "sim_time"), entity
+    import rerun as rr  # one recording: the viewer shows the two files as one
+
+    ids = {rr.chunk.RrdReader(p).recordings()[0].recording_id for p in (killed, side)}
+    assert len(ids) == 1
