@@ -6,9 +6,8 @@ feeds that stream to :class:`swarm.recording.recorder.Recorder` in a child proce
 as the recorder's loop would: ``handle`` for each sample, ``write`` and a flush of the
 file once ``FLUSH_SIM_S`` of sim time went by, robot visuals once every
 ``VISUALS_FILE_S`` of wall time (recording to the file alone; a tree without it:
-``VISUALS_S``; infinite: only at the end) at ``--speed`` times real time, and the
-recorder's ``flush`` at the end (the last rows, and a file's visual layer). No bus, no
-other process: only the recorder's own work. Prints, per run (the median of
+``VISUALS_S``) at ``--speed`` times real time. No bus, no other process: only the
+recorder's own work. Prints, per run (the median of
 ``--repeats`` games):
 
 - handle: main-thread CPU in ``handle`` per message;

@@ -10,8 +10,7 @@ A recording (docs/recording.md) holds two layers:
   MCAP export read nothing else);
 - visual, after Rerun's examples: the arena static, robots as points with a
   heading arrow coloured by mode, paths as line strips, the closest pair
-  distance as a scalar, events, commands and right-of-way as text logs; for a file
-  alone, written once at the end of the game.
+  distance as a scalar, events, commands and right-of-way as text logs.
 
 One module each:
 
@@ -20,9 +19,6 @@ One module each:
   columns they send, and the named rows they take;
 - :mod:`.recorder`: :class:`~.recorder.Recorder` (bus samples in, rows out, no zenoh)
   and the ``record`` process around it: its loop, when it flushes, the disk flusher;
-- :mod:`.visuals`: the visual layer drawn from bus rows, for a live viewer as the game
-  goes, for a file alone at its end, and by ``replay`` for a file whose recorder was
-  killed before it;
 - :mod:`.replay`: the ``inspect`` and ``replay`` commands, on a finished recording.
 
 Nothing is imported here: ``clickswarm record`` loads the recorder alone.

@@ -56,21 +56,6 @@ class _Row:
     key: str
     component: str
     value: str
-    tick: int = 0
-    t_s: float = 0.0
-
-
-@dataclass(frozen=True)
-class Bus:
-    """A recording's bus layer as it is stored (:func:`read_bus`): the payload rows with
-    their timelines, the recording's id, and whether the file has the visual layer."""
-
-    recording_id: str
-    rows: list[_Row]
-    visuals: bool
-
-
-VISUAL_ENTITIES = ("/robots/**", "/log/**", "/metrics/**")  # temporal, drawn at the end
 
 
 def read_messages(path: str | os.PathLike[str]) -> Iterator[tuple[str, messages.Message]]:
@@ -108,34 +93,21 @@ def read_payloads(path: str | os.PathLike[str]) -> list[tuple[int, str, bytes]]:
     return [(r.arrival, r.key, r.value.encode()) for r in _rows(path) if r.component == PAYLOAD]
 
 
-def read_bus(path: str | os.PathLike[str]) -> Bus:
-    """The bus layer's payload rows (arrival, tick, t_s, key, value), in arrival order,
-    for drawing a recording that has no visual layer (its recorder was killed)."""
-    bus_layer = _read(path, visuals=True)
-    return Bus(bus_layer.recording_id, [r for r in bus_layer.rows if r.component == PAYLOAD],
-               bus_layer.visuals)
-
-
 def _rows(path: str | os.PathLike[str]) -> list[_Row]:
-    return _read(path).rows
-
-
-def _read(path: str | os.PathLike[str], visuals: bool = False) -> Bus:
-    """The rows of ``path`` (and, with ``visuals``, whether it has the visual layer)."""
     where = f"recording {path}"
     file = Path(path)
     if not file.is_file():
         raise ValueError(f"{where}: no such file")
     cut = _complete_length(file)
     if cut is None:
-        return _read_rows(file, where, file, visuals)
+        return _read_rows(file, where, file)
     log.warning("%s: truncated after byte %d of %d (the recorder was killed?); reading the "
                 "complete part", where, cut, file.stat().st_size)
     with tempfile.TemporaryDirectory(prefix="clickswarm-rrd-") as tmp:
         part = Path(tmp) / "part.rrd"
         with file.open("rb") as src, part.open("wb") as dst:
             dst.write(src.read(cut))
-        return _read_rows(part, where, file, visuals)
+        return _read_rows(part, where, file)
 
 
 def _complete_length(file: Path) -> int | None:
@@ -164,7 +136,7 @@ def _complete_length(file: Path) -> int | None:
     return None
 
 
-def _read_rows(file: Path, where: str, original: Path, visuals: bool) -> Bus:
+def _read_rows(file: Path, where: str, original: Path) -> list[_Row]:
     """The rows of ``file``: ``original`` itself, or the complete part of it copied."""
     import rerun as rr
 
@@ -173,15 +145,11 @@ def _read_rows(file: Path, where: str, original: Path, visuals: bool) -> Bus:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # "no footer": a recorder killed mid-game
             reader = rr.chunk.RrdReader(file)
-            recordings = reader.recordings()
-            if not recordings:
+            if not reader.recordings():
                 raise ValueError(f"{where}: no recording in the file")
             stream = reader.stream().filter(content=f"/{BUS_ENTITY}/**", is_static=False)
             for chunk in stream:
                 rows.extend(_chunk_rows(chunk))
-            visuals = visuals and any(
-                any(True for _ in reader.stream().filter(content=c, is_static=False))
-                for c in VISUAL_ENTITIES)
     except ValueError as exc:
         if str(exc).startswith(where):
             raise
@@ -190,7 +158,7 @@ def _read_rows(file: Path, where: str, original: Path, visuals: bool) -> Bus:
         why = str(exc).replace(str(file), str(original))  # not the copy's temporary name
         raise ValueError(f"{where}: not a readable rerun file ({why})") from None
     rows.sort(key=lambda r: r.arrival)
-    return Bus(recordings[0].recording_id, rows, visuals)
+    return rows
 
 
 def _chunk_rows(chunk: Any) -> Iterator[_Row]:
@@ -198,20 +166,12 @@ def _chunk_rows(chunk: Any) -> Iterator[_Row]:
     names = batch.schema.names
     if ARRIVAL not in names or KEY not in names:
         return
-    import pyarrow as pa
-
     arrivals = batch.column(ARRIVAL).to_pylist()
     keys = batch.column(KEY).to_pylist()
-    n = len(arrivals)
-    ticks = batch.column("tick").to_pylist() if "tick" in names else [0] * n
-    times = batch.column("sim_time").cast(pa.int64()).to_pylist() if "sim_time" in names \
-        else [0] * n
     for component in (PAYLOAD, LIVELINESS):
         if component not in names:
             continue
         values = batch.column(component).to_pylist()
-        for arrival, key, value, tick, t_ns in zip(arrivals, keys, values, ticks, times,
-                                                   strict=True):
+        for arrival, key, value in zip(arrivals, keys, values, strict=True):
             if key and value:
-                yield _Row(int(arrival), key[0], component, value[0], int(tick or 0),
-                           (t_ns or 0) / 1e9)
+                yield _Row(int(arrival), key[0], component, value[0])

@@ -6,27 +6,23 @@ relay, ``robot/<id>/@tick``, is not under ``**``: it repeats what is recorded as
 came. :class:`Recorder` turns samples into rows (no zenoh in it); :func:`main` is
 the process around it.
 
-Crash safety: the bus layer (what the reader reads) is written and the stream flushed to
-the file (on a thread of its own, :class:`DiskFlusher`, which then reports what is on disk)
-once ``FLUSH_SIM_S`` of sim time went by (but at most every ``FLUSH_S`` = 2 ms of wall
-time) or every ``FLUSH_MAX_S`` of wall time (:func:`_due`), so a recorder killed with
-SIGKILL loses less than the world's slack of 0.9 s of sim time in a lockstep game, and at
-most 0.25 s in a realtime one. The visual layer (robots, paths, text logs, the closest pair
-distance: :mod:`.visuals`), which the reader does not need, is drawn from the rows kept
-every ``VISUALS_S`` for a live viewer; for the file alone, once, at the end (on
-``game_end``, SIGINT/SIGTERM or any other exit after the bus layer is on disk and the
-recorder's liveliness token is gone, so the world does not wait for it). A recorder
-killed with SIGKILL leaves a file without it, which ``clickswarm replay`` draws from the
-bus layer.
+Crash safety: buffered rows are written and the stream flushed to the file
+(on a thread of its own, :class:`DiskFlusher`, which then reports what is on disk)
+once ``FLUSH_SIM_S`` of sim time went by (but at most every ``FLUSH_S`` = 2 ms
+of wall time) or every ``FLUSH_MAX_S`` of wall time (:func:`_due`), so a recorder
+killed with SIGKILL loses less than the world's slack of 0.9 s of sim time in a lockstep
+game, and at most 0.25 s in a realtime one. Robots, text logs and the closest pair
+distance, which the reader does not need, are written at most every ``VISUALS_S`` to a
+live viewer, every ``VISUALS_FILE_S`` to the file alone.
 
 What a recording costs is mostly per write, not per message (bench/recorder_cpu.py):
 each write is a few calls into pyarrow and rerun, tens of us each once their code is out
 of the CPU's caches, and a trip through rerun's threads to the file. So a write holds as
-many rows as crash safety lets it (``FLUSH_SIM_S``), its columns are built in as few calls
-as will do, the visual layer of a file is sent in one call per entity for the whole game,
-and :meth:`Recorder.handle` keeps rows that the garbage collector does not track, not the
-messages. The recorder stops on SIGINT/SIGTERM or after recording the Event ``game_end``,
-and then finalizes the file (footer). ``clickswarm record`` runs ``NICE`` nicer than the
+many rows as crash safety lets it (``FLUSH_SIM_S``, visuals ``VISUALS_FILE_S``), its
+columns are built in as few calls as will do, and :meth:`Recorder.handle` keeps rows that
+the garbage collector does not track, not the messages.
+The recorder stops on SIGINT/SIGTERM or after recording the Event ``game_end``, and
+then finalizes the file (footer). ``clickswarm record`` runs ``NICE`` nicer than the
 game (``--nice``).
 """
 
@@ -35,24 +31,47 @@ from __future__ import annotations
 import argparse
 import itertools
 import logging
-import math
 import os
 import threading
 import time
-from collections.abc import Callable
+from collections import defaultdict
+from collections.abc import Callable, Sequence
 from pathlib import Path as FilePath
 from typing import Any
 
 import msgspec
+import numpy as np
 
 from swarm import arena as arena_mod
 from swarm import bus, messages
 from swarm import messages as m
 from swarm.recording.reader import ALIVE_ENTITY, BUS_ENTITY, LIVELINESS, PAYLOAD
-from swarm.recording.rerun_log import BusRow, log_arena, log_raw, log_scalar, open_stream, set_times
-from swarm.recording.visuals import DRAWN, Drawing
+from swarm.recording.rerun_log import (
+    IDLE,
+    TRUTH_COLOUR,
+    BusRow,
+    PathRow,
+    RobotRow,
+    ScalarRow,
+    Stamped,
+    TextRow,
+    colour_of,
+    log_arena,
+    log_paths,
+    log_raw,
+    log_robot_label,
+    log_robots,
+    log_scalar,
+    log_scalars,
+    log_texts,
+    open_stream,
+    rgba,
+    set_times,
+)
 
 log = logging.getLogger(__name__)
+
+IDLE_RGBA, TRUTH_RGBA = rgba(IDLE), rgba(TRUTH_COLOUR)
 
 # at most this often (wall time) ...: the world stays within RECORDER_SLACK_S (0.9 s) of
 # sim time of what the recorder reported; a write every half of it leaves the report the
@@ -61,15 +80,21 @@ FLUSH_S = 0.002
 FLUSH_SIM_S = 0.45  # ... once this much sim time went by ...
 STATUS_KEY = "recorder/status"
 FLUSH_MAX_S = 0.25  # ... or this much wall time (realtime games: 4 flushes a second)
-# the visual layer (not needed to read the file back) at most this often to a live viewer ...
+# robot visuals (not needed to read the file back) at most this often to a live viewer ...
 VISUALS_S = 0.25
-# ... and to the file alone, which no one watches grow, never during the game: once, at the
-# end (each write of it costs a few ms, an archetype's columns and a send per entity)
-VISUALS_FILE_S = math.inf
+# ... and to the file alone, which no one watches grow: each write of them costs a few ms
+# (an archetype's columns and a send per entity), the rows they hold almost nothing
+VISUALS_FILE_S = 1.0
 # ``clickswarm record`` runs this much nicer than the game: in lockstep it is no part of the
 # tick's critical path (the world waits for it only RECORDER_SLACK_S behind), so its work
 # goes where the world and the agents leave a core idle instead of between them
 NICE = 10
+
+
+class Snapshot(Stamped, frozen=True):
+    """Where the robots were at a tick, for the closest pair distance."""
+
+    positions: tuple[tuple[float, float], ...]
 
 
 ROUTES = 4096  # keys a recorder remembers (it forgets them all past this many)
@@ -88,15 +113,18 @@ class Route(msgspec.Struct, frozen=True, gc=False):
 
 
 class Recorder:
-    """Turns bus samples into rows; owns no zenoh state.
+    """Turns bus samples into rows and visuals; owns no zenoh state.
 
     :meth:`handle` decodes each sample strictly (a malformed one is dropped and
     counted, never recorded) and keeps a row of it, and when it is drawn the rows of its
-    visuals (:class:`~swarm.recording.visuals.Drawing`), not the message: a row is a
-    Struct the garbage collector does not track. :meth:`write` hands the bus rows to rerun
-    in one call per entity (:func:`~swarm.recording.rerun_log.log_raw`), and, when asked,
-    the visual rows kept: every ``VISUALS_S`` for a live viewer, and for the file alone
-    once, at the end (:meth:`flush`), each entity's in one call for the whole game."""
+    visuals (points, strips, text), not the message: a row is a Struct the garbage
+    collector does not track, while each message kept until the next write was one more
+    object for every collection to scan (keeping them doubled what a sample cost).
+    :meth:`write` hands the rows to rerun in columns built once per write for
+    all entities (:func:`~swarm.recording.rerun_log.send_grouped`: rerun's Python costs
+    per call more than per row), the visuals' only when asked. A robot state's pose is
+    drawn once: on ``robots/<id>/pose`` when the team steers by it, else (tracked) on
+    ``robots/<id>/truth``, beside the tracker's."""
 
     def __init__(self, rec: Any, keys: bus.Keys, game: arena_mod.GameConfig | None) -> None:
         self.rec = rec
@@ -107,9 +135,20 @@ class Recorder:
         self.tick = 0
         self.t_s = 0.0
         self.recorded = 0
+        self.poses: dict[str, tuple[float, float]] = {}  # the latest, for the closest pair
+        self.modes: dict[str, tuple[str, str]] = {}
+        self._colours: dict[str, int] = {}  # rgba() of each robot's mode
         self._payloads: list[BusRow] = []
         self._alive: list[BusRow] = []
-        self.drawing = Drawing(rec)
+        self._robots: defaultdict[str, list[RobotRow]] = defaultdict(list)
+        self._texts: defaultdict[str, list[TextRow]] = defaultdict(list)
+        self._paths: defaultdict[str, list[PathRow]] = defaultdict(list)
+        self._entities: dict[str, str] = {}
+        self._closest: list[Snapshot] = []
+        self._visuals: dict[type, Callable[[BusRow, Any], None]] = {
+            m.Tick: self._on_tick, m.Pose: self._on_pose_message, m.RobotState: self._on_state,
+            m.Path: self._on_text, m.Command: self._on_text, m.RightOfWay: self._on_text,
+            m.Event: self._on_text}
         self.flushed_t_s = 0.0
         self._logged_drops = 0
         if game is not None:
@@ -122,7 +161,7 @@ class Recorder:
         cls = bus.message_type(rel)
         fields = getattr(cls, "__struct_fields__", ())
         route = self._routes[key] = Route(rel, cls, "seq" in fields, "t_s" in fields,
-                                          cls in DRAWN)
+                                          cls in self._visuals)
         return route
 
     def handle(self, kind: str, key: str, payload: bytes) -> bool:
@@ -151,14 +190,71 @@ class Recorder:
                      msg.t_s if route.has_t_s else self.t_s, rel, payload.decode())
         self._payloads.append(row)
         self.recorded += 1
-        if route.drawn:  # its visual rows now, from the message decoded: not kept
-            self.drawing.add(row, msg)
+        if route.drawn:  # now, so that only rows (which the GC does not track) are kept
+            self._visuals[cls](row, msg)
         return cls is m.Event and msg.kind == "game_end"
 
-    def flush(self) -> None:
-        """Write every row handed in, the visual layer of those not drawn yet too, and push
-        everything to the file."""
-        self.write(visuals=True)
+    def _on_tick(self, row: BusRow, msg: m.Tick) -> None:
+        if len(self.poses) >= 2:
+            self._closest.append(Snapshot(row.arrival, row.tick, row.t_s,
+                                          tuple(self.poses.values())))
+
+    def _on_pose_message(self, row: BusRow, msg: m.Pose) -> None:
+        self._on_pose(row.key, msg, row)
+
+    def _on_pose(self, rel: str, msg: m.Pose, row: BusRow) -> None:
+        truth = rel.endswith("/truth")
+        if not truth or msg.robot not in self.poses:
+            self.poses[msg.robot] = (msg.x_m, msg.y_m)
+        entity = self._entities.get(rel)
+        if entity is None:
+            entity = self._entities[rel] = "robots/" + rel.removeprefix("robot/")
+            if not truth:
+                log_robot_label(self.rec, entity, msg.robot)
+        if truth:
+            radius, colour = arena_mod.ROBOT_RADIUS_M / 3, TRUTH_RGBA
+        else:
+            radius, colour = arena_mod.ROBOT_RADIUS_M, self._colours.get(msg.robot, IDLE_RGBA)
+        self._robots[entity].append(RobotRow(row.arrival, row.tick, row.t_s, msg.x_m, msg.y_m,
+                                             msg.yaw_rad, radius, colour))
+
+    def _on_state(self, row: BusRow, msg: m.RobotState) -> None:
+        # its pose drawn once, as if it came on its own key (m.poses_of): the pose others
+        # steer by, robot/<id>/pose, unless the robot is tracked; then the simulated truth
+        pose = msg.pose
+        if pose is not None and not (msg.tracked and pose.source != "sim"):
+            self._on_pose(f"robot/{msg.robot}/{'truth' if msg.tracked else 'pose'}", pose, row)
+        mode = (msg.mode, msg.paused_by)
+        if self.modes.get(msg.robot) != mode:
+            self.modes[msg.robot] = mode
+            self._colours[msg.robot] = rgba(colour_of(*mode))
+            self._texts[f"log/state/{msg.robot}"].append(TextRow(
+                row.arrival, row.tick, row.t_s, f"{msg.robot} {msg.mode}"
+                + (f" by {msg.paused_by}" if msg.paused_by else "") + f" ({msg.goal})", "INFO"))
+
+    def _on_text(self, row: BusRow, msg: Any) -> None:
+        """Paths, and commands, right of way and events as text logs."""
+        rel = row.key
+        if isinstance(msg, m.Path):
+            self._paths["robots/" + rel.removeprefix("robot/")].append(
+                PathRow(row.arrival, row.tick, row.t_s, msg))
+            return
+        if isinstance(msg, m.Command):
+            target = msg.robot or ("fleet" if rel == "fleet/cmd" else rel.split("/")[1])
+            entity, level = "log/commands", "WARN"
+            text = f"{msg.issued_by}: {msg.op} {target}" + (f" {msg.policy}" if msg.policy else "")
+        elif isinstance(msg, m.RightOfWay):
+            entity, level = f"log/row/{msg.robot}", "DEBUG"
+            text = (f"{msg.robot} {msg.kind} vs {msg.other} (remaining {msg.remaining_m:.2f} m, "
+                    f"alteration {msg.alteration_cost_m:.2f} m)")
+        else:
+            entity, level = "log/events", "ERROR" if msg.kind == "collision" else "INFO"
+            text = f"{msg.kind} {' '.join(msg.robots)}".strip()
+        self._texts[entity].append(TextRow(row.arrival, row.tick, row.t_s, text, level))
+
+    def flush(self, visuals: bool = True) -> None:
+        """Write the buffered rows (and robot visuals) and push everything to the file."""
+        self.write(visuals)
         self.rec.flush(timeout_sec=5.0)
 
     def status(self) -> m.RecorderStatus:
@@ -167,8 +263,7 @@ class Recorder:
                                 dropped=self.drops.total)
 
     def write(self, visuals: bool = True) -> None:
-        """Hand the buffered bus rows (and, with ``visuals``, the visual layer of the rows
-        not drawn yet) to the stream, without waiting."""
+        """Hand the buffered rows (and robot visuals) to the stream, without waiting."""
         if self._payloads:
             log_raw(self.rec, BUS_ENTITY, PAYLOAD, self._payloads)
             self._payloads = []
@@ -176,12 +271,38 @@ class Recorder:
             log_raw(self.rec, ALIVE_ENTITY, LIVELINESS, self._alive)
             self._alive = []
         if visuals:
-            self.drawing.send()
+            self._write_visuals()
         self.flushed_t_s = self.t_s
         if self.drops.total != self._logged_drops:
             self._logged_drops = self.drops.total
             set_times(self.rec, next(self.arrival), self.tick, self.t_s)
             log_scalar(self.rec, "recorder/dropped", float(self.drops.total))
+
+    def _write_visuals(self) -> None:
+        """Hand robots, text logs, paths and the closest pair distance to the stream."""
+        log_robots(self.rec, self._robots)
+        log_texts(self.rec, self._texts)
+        log_paths(self.rec, self._paths)
+        for group in (self._robots, self._texts, self._paths):
+            group.clear()
+        if self._closest:
+            closest = closest_pairs([s.positions for s in self._closest])
+            log_scalars(self.rec, "metrics/closest_pair_m",
+                        [ScalarRow(s.arrival, s.tick, s.t_s, d)
+                         for s, d in zip(self._closest, closest, strict=True)])
+            self._closest = []
+
+
+def closest_pairs(snapshots: Sequence[Sequence[tuple[float, float]]]) -> list[float]:
+    """The closest pair distance of each snapshot of robot positions (2 robots or more),
+    in one array operation per run of snapshots with as many robots."""
+    out: list[float] = []
+    for _, run in itertools.groupby(snapshots, len):
+        xy = np.array(list(run), dtype=np.float64)  # (snapshots, robots, 2)
+        d = np.hypot(xy[:, :, None, 0] - xy[:, None, :, 0], xy[:, :, None, 1] - xy[:, None, :, 1])
+        d[:, np.arange(xy.shape[1]), np.arange(xy.shape[1])] = np.inf
+        out.extend(d.min(axis=(1, 2)).tolist())
+    return out
 
 
 # --- the process -------------------------------------------------------------------------------
@@ -265,9 +386,7 @@ def main(options: bus.BusOptions, out: str, viewer: str | None, config: str | No
                   VISUALS_S if viewer else VISUALS_FILE_S)
         finally:
             flusher.close()
-            recorder.write(visuals=False)  # the bus layer whole on disk, then the token
-            rec.flush(timeout_sec=5.0)  # goes: the world is not kept waiting for the
-            token.undeclare()  # visual layer, which a file alone gets now (Recorder.flush)
+            token.undeclare()
             recorder.flush()
             rec.disconnect()
     log.info("recorded %d messages to %s (%d dropped)", recorder.recorded, out,

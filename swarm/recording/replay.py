@@ -3,26 +3,19 @@
 ``inspect`` reads the bus messages back through :mod:`swarm.recording.reader` (the lossless layer,
 as the miner does) and prints what the game was: robots, sim duration, messages per
 key, commands, pauses, collisions, events. ``replay`` opens rerun's viewer on the file
-(``--web``: rerun's web viewer, served on loopback, for a host without a screen); a file
-without the visual layer (its recorder was killed before the end) is drawn from its bus
-layer first (:func:`swarm.recording.visuals.draw_file`), to a temporary file the viewer
-opens beside it as the same recording.
+(``--web``: rerun's web viewer, served on loopback, for a host without a screen).
 """
 
 from __future__ import annotations
 
 import argparse
-import logging
 import subprocess
-import tempfile
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from swarm import commandline
 from swarm import messages as m
-
-log = logging.getLogger(__name__)
 
 
 def summary(path: str) -> str:
@@ -100,39 +93,20 @@ def _inspect(args: argparse.Namespace) -> int:
 
 
 def _replay(args: argparse.Namespace) -> int:
-    if not Path(args.file).is_file():
-        raise ValueError(f"recording {args.file}: no such file")
-    if args.dry_run:
-        return _view(args, [args.file])
-    with tempfile.TemporaryDirectory(prefix="clickswarm-replay-") as tmp:
-        return _view(args, drawn(args.file, Path(tmp) / "visuals.rrd"))
-
-
-def drawn(path: str, side: Path) -> list[str]:
-    """The files to open for recording ``path``: itself, and its visual layer drawn to
-    ``side`` when it has none."""
-    from swarm.recording import visuals
-
-    if not visuals.draw_file(path, str(side)):
-        return [path]
-    log.warning("recording %s: no visual layer (the recorder was killed?); drawn from its "
-                "bus layer", path)
-    return [path, str(side)]
-
-
-def _view(args: argparse.Namespace, files: list[str]) -> int:
     from swarm import webviewer
     from swarm.localhost import free_port
 
+    if not Path(args.file).is_file():
+        raise ValueError(f"recording {args.file}: no such file")
     if args.web:  # rerun's web viewer on the recording until Ctrl-C; the page's URL printed
         if args.dry_run:
-            print(" ".join(webviewer.command(free_port(), free_port(), files)))
+            print(" ".join(webviewer.command(free_port(), free_port(), [args.file])))
             return 0
-        with webviewer.serve(files) as viewer:
+        with webviewer.serve([args.file]) as viewer:
             print(viewer.url, flush=True)
             webviewer.hold(viewer)
         return 0
-    cmd = [*webviewer.rerun_command(), *files]
+    cmd = [*webviewer.rerun_command(), args.file]
     if args.dry_run:
         print(" ".join(cmd))
         return 0

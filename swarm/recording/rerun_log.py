@@ -31,6 +31,7 @@ import msgspec
 import numpy as np
 
 from swarm import arena as arena_mod
+from swarm import messages as m
 from swarm.recording.reader import ARRIVAL, KEY
 
 log = logging.getLogger(__name__)
@@ -84,8 +85,7 @@ class RobotRow(Stamped, frozen=True):
 
 
 class PathRow(Stamped, frozen=True):
-    goal: str
-    waypoints: Sequence[tuple[float, float]]
+    path: m.Path
 
 
 class TextRow(Stamped, frozen=True):
@@ -163,13 +163,11 @@ class Tee:
         self.viewer.disconnect()
 
 
-def open_stream(out: str, viewer: str | None, arena: arena_mod.Arena | None = None,
-                recording_id: str | None = None) -> Any:
-    """A recording stream writing ``out`` (and a viewer: ``spawn`` or a gRPC URL); a
-    new recording, or more of ``recording_id``'s (a viewer shows the two files as one)."""
+def open_stream(out: str, viewer: str | None, arena: arena_mod.Arena | None = None) -> Any:
+    """A recording stream writing ``out`` (and a viewer: ``spawn`` or a gRPC URL)."""
     import rerun as rr
 
-    recording_id = recording_id or str(uuid.uuid4())
+    recording_id = str(uuid.uuid4())
     rec = rr.RecordingStream(APPLICATION_ID, recording_id=recording_id)
     rec.save(out, default_blueprint=blueprint(arena))
     if viewer is None:
@@ -310,42 +308,12 @@ def set_times(rec: Any, arrival: int, tick: int, t_s: float) -> None:
     rec.set_time("sim_time", duration=t_s)
 
 
-@functools.lru_cache(maxsize=4)
-def bus_row_type(component: str) -> Any:
-    """The arrow type of a bus row: its three timelines, its key and ``component``."""
-    import pyarrow as pa
-
-    return pa.struct([(ARRIVAL, pa.int64()), ("tick", pa.int64()), ("sim_time", pa.duration("ns")),
-                      (KEY, pa.string()), (component, pa.string())])
-
-
 def log_raw(rec: Any, entity: str, component: str, rows: Sequence[BusRow]) -> None:
     """Many bus samples in one call (about 1 us a row, not 50): the key and the value of
-    each, the value as component ``component``. Its five columns come from one pyarrow
-    call (a struct array of the rows, flattened): each call costs tens of us once pyarrow's
-    code is out of the CPU's caches, more than the rows of a write. Sim times are rounded
-    to nanoseconds as :func:`time_columns` rounds them."""
-    import pyarrow as pa
-
-    arrival, tick, sim_time, key, value = pa.array(
-        [(r.arrival, r.tick, round(r.t_s * 1e9), r.key, r.value) for r in rows],
-        bus_row_type(component)).flatten()
-    offsets = unit_offsets(len(rows))
-    send_arrow(rec, entity, {ARRIVAL: arrival, "tick": tick, "sim_time": sim_time},
-               {descriptor(KEY): pa.ListArray.from_arrays(offsets, key),
-                descriptor(component): pa.ListArray.from_arrays(offsets, value)})
-
-
-def send_arrow(rec: Any, entity: str, timelines: dict[str, Any],
-               components: dict[Any, Any]) -> None:
-    """What ``rec.send_columns`` sends, without its wrapping (a third of its cost): the
-    columns straight to rerun's native ``send_arrow_chunk`` (rerun 0.41), to each stream
-    of a :class:`Tee`."""
-    import rerun_bindings
-
-    for stream in (rec.file, rec.viewer) if isinstance(rec, Tee) else (rec,):
-        rerun_bindings.send_arrow_chunk(entity, timelines=timelines, components=components,
-                                        recording=stream.to_native())
+    each, the value as component ``component``."""
+    rec.send_columns(entity, indexes=time_columns(rows),
+                     columns=[text_column(KEY, [r.key for r in rows]),
+                              text_column(component, [r.value for r in rows])])
 
 
 def log_robot_label(rec: Any, entity: str, robot: str) -> None:
@@ -378,9 +346,9 @@ def log_paths(rec: Any, paths: Mapping[str, Sequence[PathRow]]) -> None:
 
     def columns(rows: list[PathRow]) -> Any:
         return rr.LineStrips2D.columns(
-            strips=[[up(x, y) for x, y in r.waypoints] for r in rows],
+            strips=[[up(x, y) for x, y in r.path.waypoints] for r in rows],
             radii=[0.008] * len(rows), colors=[(60, 110, 220)] * len(rows),
-            labels=[r.goal for r in rows])
+            labels=[r.path.goal for r in rows])
 
     send_grouped(rec, paths, columns)
 
