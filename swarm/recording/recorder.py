@@ -43,7 +43,7 @@ import msgspec
 import numpy as np
 
 from swarm import arena as arena_mod
-from swarm import bus, messages
+from swarm import bus, commandline, messages
 from swarm import messages as m
 from swarm.recording.reader import ALIVE_ENTITY, BUS_ENTITY, LIVELINESS, PAYLOAD
 from swarm.recording.rerun_log import (
@@ -424,14 +424,24 @@ def _loop(inbox: bus.Inbox, recorder: Recorder, stop: threading.Event,
 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("record", help="record the session to a rerun .rrd file")
+    p = commandline.add_command(
+        sub, "record", summary="record the session to a rerun .rrd file",
+        description="""
+            Record every message of a game's session (and who is up, from the liveliness
+            tokens) to a rerun .rrd file, with the arena and the robots drawn for the rerun
+            viewer; in lockstep the world waits for it, so a recorder killed at any moment
+            loses less than a second of the game. Ends on game_end, SIGINT or SIGTERM.
+            play --record FILE starts one.""",
+        examples=["clickswarm record --out game.rrd --config A --connect tcp/127.0.0.1:7447",
+                  "clickswarm record --out game.rrd --viewer spawn --connect "
+                  "tcp/127.0.0.1:7447"],
+        func=lambda a: main(bus.BusOptions.from_args(a), a.out, a.viewer, a.config,
+                            nice=a.nice))
     p.add_argument("--out", required=True, metavar="FILE.rrd", help="the recording to write")
     p.add_argument("--viewer", metavar="spawn|URL",
                    help="also stream to a rerun viewer: 'spawn' one, or a gRPC URL")
     p.add_argument("--config", metavar="GAME",
                    help="game configuration whose arena and points are logged (A, C, ...)")
     p.add_argument("--nice", type=int, default=NICE, metavar="N",
-                   help=f"run N nicer than the game (default {NICE}; 0: as nice as it)")
+                   help="run N nicer than the game (0: as nice as it)")
     bus.add_bus_arguments(p)
-    p.set_defaults(func=lambda a: main(bus.BusOptions.from_args(a), a.out, a.viewer, a.config,
-                                       nice=a.nice))
