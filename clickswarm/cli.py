@@ -26,6 +26,7 @@ COMMAND_MODULES = [
     "swarm.makegame",
     "swarm_operator.cli",
     "swarm_launch.study",
+    "swarm_launch.serve",
     "swarm.recording.recorder",
     "swarm.recording.replay",
     "swarm.mcap_export",
@@ -41,7 +42,7 @@ COMMAND_MODULES = [
 # the subcommands as ``clickswarm --help`` lists them, under these headings (what each
 # does comes from its parser; one missing here is listed under "other commands")
 GROUPS = (
-    ("play", ("play", "study")),
+    ("play", ("play", "study", "serve")),
     ("recordings", ("record", "replay", "inspect", "export")),
     ("policies: mine, deploy, compare", ("mine", "deploy", "experiment", "learn", "demo",
                                          "make-game")),
@@ -57,6 +58,7 @@ COMMANDS = {
     "play": "swarm_launch.launch",
     "cmd": "swarm.command",
     "study": "swarm_launch.study",
+    "serve": "swarm_launch.serve",
 }
 
 

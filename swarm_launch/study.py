@@ -19,6 +19,8 @@ report's path is printed. Several players' studies mined together
 
 :class:`Study` is the series without I/O (which game is next, where it goes,
 what the page shows); :func:`main` is the edge: router, console, games, miner.
+``clickswarm serve`` (:mod:`swarm_launch.serve`) runs many players' series at once with
+the same :class:`Study`, :func:`check`, :func:`game_of` and :func:`mine`.
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ from swarm.localhost import wait_for
 
 if TYPE_CHECKING:
     from swarm.bus import BusOptions
+    from swarm_launch.launch import PlayOptions
 
 log = logging.getLogger(__name__)
 
@@ -65,7 +68,9 @@ class Played:
 
 @dataclass
 class Study:
-    """A player's series of games: ready -> playing -> ready ... -> mining -> done."""
+    """A player's series of games: ready -> playing -> ready ... -> mining -> done; on a
+    server with more players than games at once (``clickswarm serve``), ready -> queued
+    (``place`` in the queue) -> playing."""
 
     player: str
     configs: tuple[str, ...]
@@ -75,6 +80,7 @@ class Study:
     played: list[Played] = field(default_factory=list)
     last: str = ""  # what the page says about the game before
     report: Path | None = None
+    place: int = 0  # in the queue for a game, when queued (1: next)
 
     def __post_init__(self) -> None:
         if not PLAYER_NAME.match(self.player):
@@ -98,11 +104,17 @@ class Study:
         return self.out / self.player / f"{self.config(k)}-{k}.rrd"
 
     def start(self) -> str:
-        """The player pressed start."""
-        if self.state != "ready":
+        """The player pressed start (or, queued, their turn came)."""
+        if self.state not in ("ready", "queued"):
             raise ValueError(f"game {self.k} cannot start: the study is {self.state}")
-        self.state = "playing"
+        self.state, self.place = "playing", 0
         return f"game {self.k} of {self.games} is starting"
+
+    def queued(self, place: int) -> None:
+        """The player pressed start and waits for a free game, at ``place`` in the queue."""
+        if self.state not in ("ready", "queued"):
+            raise ValueError(f"game {self.k} cannot wait: the study is {self.state}")
+        self.state, self.place = "queued", place
 
     def finish(self, clicks: int, summary: dict[str, Any]) -> Played:
         k = self.k
@@ -129,7 +141,31 @@ class Study:
         """What the page shows."""
         return {"player": self.player, "game": self.k, "games": self.games,
                 "config": self.config(self.k), "state": self.state, "last": self.last,
-                "report": str(self.report) if self.report else None}
+                "report": str(self.report) if self.report else None,
+                **({"place": self.place} if self.state == "queued" else {})}
+
+
+def check(study: Study, speed: float) -> None:
+    """The series' games, checked before any starts: a bad configuration or speed fails
+    here, not after a game."""
+    from swarm.arena import load_game
+
+    for config in set(study.configs):
+        load_game(config)
+    if speed <= 0:
+        raise ValueError(f"--speed {speed}: expected a positive number")
+
+
+def game_of(study: Study, k: int, speed: float, max_sim_time_s: float, session: str,
+            **bus: Any) -> PlayOptions:
+    """Game k of the series as ``play`` runs it: realtime, no policy (keeping the robots
+    apart is the player's job), seed k, recorded to its place in the study; ``bus`` holds
+    the game's bus fields of :class:`PlayOptions` (connect or listen, zenoh_config)."""
+    from swarm_launch.launch import PlayOptions
+
+    return PlayOptions(config=study.config(k), policy="none", seed=k, mode="realtime",
+                       speed=speed, max_sim_time_s=max_sim_time_s, session=session,
+                       record=str(study.recording(k)), **bus)
 
 
 def mine(study: Study) -> tuple[Path | None, str]:
@@ -231,14 +267,9 @@ def main(study: Study, speed: float = 1.0, port: int = 8080, max_sim_time_s: flo
     """Run the series: one router (its own, or the one at ``connect``) and one console for
     all games; mine at the end. Every process opens its session with ``zenoh_config``."""
     from swarm import bus
-    from swarm.arena import load_game
-    from swarm.localhost import free_port, wait_port
-    from swarm_launch.launch import Children, PlayOptions, play
+    from swarm_launch.launch import Children
 
-    for config in set(study.configs):
-        load_game(config)  # a bad name fails here, not after a game
-    if speed <= 0:
-        raise ValueError(f"--speed {speed}: expected a positive number")
+    check(study, speed)
     if not 0 < port < 65536:
         raise ValueError(f"--port {port}: expected 1-65535")
     options = bus.BusOptions(connect=(connect,) if connect else (), zenoh_config=zenoh_config,
@@ -251,46 +282,60 @@ def main(study: Study, speed: float = 1.0, port: int = 8080, max_sim_time_s: flo
     previous = signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt))
     console = None
     try:
-        endpoint = connect
-        if endpoint is None:
-            router_port = free_port()
-            endpoint = f"tcp/127.0.0.1:{router_port}"
-            children.start("router", "router", [
-                *["-v"] * verbose, "router", "--listen", endpoint, "--session", SESSION,
-                *(["--zenoh-config", zenoh_config] if zenoh_config else [])])
-            wait_port(router_port)
+        endpoint = connect or _own_router(children, zenoh_config, verbose)
         console = _Console(study, replace(options, connect=(endpoint,)), port)
         url = console.open()
         print(f"clickswarm study: player {study.player}, {study.games} game(s) of "
               f"{','.join(study.configs)}: open {url}", flush=True)
         while len(study.played) < study.games:
             console.wait_start()
-            k = study.k
-            game = PlayOptions(config=study.config(k), policy="none", seed=k, mode="realtime",
-                               speed=speed, max_sim_time_s=max_sim_time_s, session=SESSION,
-                               connect=endpoint, zenoh_config=zenoh_config,
-                               record=str(study.recording(k)))
-            try:
-                summary = play(game, verbose)
-            except (RuntimeError, TimeoutError, ConnectionError) as exc:
-                log.warning("game %d: %s", k, exc)
-                console.update(lambda s, e=exc: s.failed(str(e)))
-                continue
-            clicks = console.console.clicks
-            played = console.update(lambda s, sm=summary, n=clicks: s.finish(n, sm))
-            print(f"{played.line(study.games)} -> {played.recording}", flush=True)
-        report, note = mine(study)
-        console.update(lambda s: s.mined(report, note))
-        print(note, flush=True)
-        if report is None:
-            return 1
-        print(f"report: {report}", flush=True)
-        return 0
+            _play_next(study, console, game_of(study, study.k, speed, max_sim_time_s, SESSION,
+                                               connect=endpoint, zenoh_config=zenoh_config),
+                       verbose)
+        return _mine_and_say(study, console)
     finally:
         if console is not None:
             console.close()
         children.stop()
         signal.signal(signal.SIGTERM, previous)
+
+
+def _own_router(children: Any, zenoh_config: str | None, verbose: int) -> str:
+    """Start the study's router on a free loopback port; its endpoint."""
+    from swarm.localhost import free_port, wait_port
+
+    router_port = free_port()
+    endpoint = f"tcp/127.0.0.1:{router_port}"
+    children.start("router", "router", [
+        *["-v"] * verbose, "router", "--listen", endpoint, "--session", SESSION,
+        *(["--zenoh-config", zenoh_config] if zenoh_config else [])])
+    wait_port(router_port)
+    return endpoint
+
+
+def _play_next(study: Study, console: _Console, game: PlayOptions, verbose: int) -> None:
+    """Play the game the player started; the page and the output say how it ended."""
+    from swarm_launch.launch import play
+
+    try:
+        summary = play(game, verbose)
+    except (RuntimeError, TimeoutError, ConnectionError) as exc:
+        log.warning("game %d: %s", study.k, exc)
+        console.update(lambda s, why=str(exc): s.failed(why))
+        return
+    clicks = console.console.clicks
+    played = console.update(lambda s: s.finish(clicks, summary))
+    print(f"{played.line(study.games)} -> {played.recording}", flush=True)
+
+
+def _mine_and_say(study: Study, console: _Console) -> int:
+    report, note = mine(study)
+    console.update(lambda s: s.mined(report, note))
+    print(note, flush=True)
+    if report is None:
+        return 1
+    print(f"report: {report}", flush=True)
+    return 0
 
 
 def _study_command(args: argparse.Namespace) -> int:

@@ -20,7 +20,7 @@ from swarm import commandline
 
 # the order the issue asks for: play first, then recordings, the batch work, the
 # processes and the bus tools
-ORDER = ["play", "study",
+ORDER = ["play", "study", "serve",
          "record", "replay", "inspect", "export",
          "mine", "deploy", "experiment", "learn", "demo", "make-game",
          "router", "world", "agent", "tracker", "operator", "ros2-robot",

@@ -14,22 +14,33 @@ A study (``swarm_launch.study``) keeps one console up across a player's games:
 puts the player's name and "game k of N" on it, and the page's start button
 calls the study's ``on_start``. Those two run on the server's event loop
 (``post`` hands them over from another thread).
+
+One server can host many consoles (``swarm_launch.serve``: one per player): a
+:class:`Room` is a console with the pages that show it and its :class:`Link` to a
+game's bus (a session of its own, none between games); :func:`make_app` finds a
+request's room (or refuses it) and its pump runs a round of every room. The
+operator and a study serve one room.
 """
 
 from __future__ import annotations
 
 import asyncio
+import html
 import json
 import logging
 import queue
+import re
 import signal
+import ssl
 import threading
 from collections.abc import Callable, Iterable
 from importlib import resources
 from typing import Any
+from urllib.parse import urlencode
 
 import msgspec
 from aiohttp import WSMsgType, web
+from aiohttp.log import access_logger
 
 from swarm import bus, policies
 from swarm.arena import ROBOT_RADIUS_M, GameConfig, load_game
@@ -52,6 +63,8 @@ log = logging.getLogger(__name__)
 UPDATE_HZ = 25.0
 ISSUED_BY = "operator:web"
 MAX_EVENTS_KEPT = 200
+# a link of the page to its own script or style sheet: console.js, console.css
+OWN_LINK = re.compile(r'\b(href|src)="([\w-]+\.(?:css|js))"')
 
 
 class PageAction(msgspec.Struct, frozen=True):
@@ -253,96 +266,175 @@ class Console:
         return (self.keys.robot(robot, "cmd") if robot else self.keys.fleet_cmd), cmd
 
 
-def allowed_origins(host: str, port: int) -> set[str]:
+def allowed_origins(host: str, port: int, scheme: str = "http") -> set[str]:
     hosts = {host}
     if host in ("127.0.0.1", "localhost", "::1"):
         hosts |= {"127.0.0.1", "localhost", "[::1]"}
-    return {f"http://{h}:{port}" for h in hosts}
+    return {f"{scheme}://{h}:{port}" for h in hosts}
 
 
-def make_app(console: Console, pubs: bus.Publishers, inbox: bus.Inbox, host: str,
-             port: int) -> web.Application:
+def origin_check(host: str, port: int, scheme: str = "http") -> Callable[[web.Request], bool]:
+    """Whether a WebSocket request comes from the page this server serves at HOST:PORT
+    (on a wildcard address, whatever host name the browser used for it)."""
+    origins = allowed_origins(host, port, scheme)
+
+    def same(request: web.Request) -> bool:
+        origin = request.headers.get("Origin", "")
+        return origin in origins or (host in ("0.0.0.0", "::") and
+                                     origin == f"{scheme}://{request.host}")
+    return same
+
+
+class Link:
+    """A console's session on a game's bus: one inbox for what the page shows, a
+    publisher for each key a Command can go to (declared up front: a declaration
+    mid-game can stall the router, see bus.Publishers) and the console's liveliness
+    token."""
+
+    def __init__(self, session: Any, keys: bus.Keys, robots: Iterable[str]) -> None:
+        self.session = session
+        self.inbox = bus.Inbox(session)
+        for key in (keys.clock, keys.event, keys.robot("*", "pose"), keys.robot("*", "state"),
+                    keys.robot("*", "path")):
+            self.inbox.subscribe(key)
+        self.token = session.liveliness().declare_token(keys.alive("operator", "web"))
+        self.pubs = bus.Publishers(session, [keys.fleet_cmd,
+                                             *(keys.robot(r, "cmd") for r in robots)])
+
+    @classmethod
+    def open(cls, options: bus.BusOptions, keys: bus.Keys, robots: Iterable[str]) -> Link:
+        session = bus.open_session(options)
+        try:
+            return cls(session, keys, robots)
+        except BaseException:
+            session.close()
+            raise
+
+    def close(self) -> None:
+        self.token.undeclare()
+        self.inbox.close()
+        self.session.close()
+
+
+class Room:
+    """One console and the pages that show it. Each round of the server's pump sends the
+    pages what changed; what a page sends goes on the bus through the room's
+    :class:`Link` (none while there is no game: between a served player's games)."""
+
+    def __init__(self, console: Console, link: Link | None = None) -> None:
+        self.console, self.link = console, link
+        self.sockets: set[web.WebSocketResponse] = set()
+
+    async def broadcast(self, message: dict[str, Any]) -> None:
+        text = json.dumps(message)
+        await asyncio.gather(*(ws.send_str(text) for ws in list(self.sockets)),
+                             return_exceptions=True)
+
+    async def round(self) -> None:
+        console = self.console
+        console.run_posted()
+        if console.take("hello"):
+            await self.broadcast(console.hello())
+            await self.broadcast(console.update(full=True) or {})
+        if console.take("study"):
+            await self.broadcast({"type": "study", "study": console.study})
+        if self.link is not None:
+            for _, key, payload in self.link.inbox.drain():
+                console.absorb(key, payload)
+        update = console.update()
+        if update is not None and self.sockets:
+            await self.broadcast(update)
+
+    async def attend(self, ws: web.WebSocketResponse) -> None:
+        """A page's socket, until it closes: the game so far, then its actions."""
+        self.sockets.add(ws)
+        await ws.send_json(self.console.hello())
+        await ws.send_json(self.console.update(full=True))
+        try:
+            async for msg in ws:
+                if msg.type == WSMsgType.TEXT:
+                    await ws.send_json(_act(self.console, self.link, msg.data))
+        finally:
+            self.sockets.discard(ws)
+
+
+def make_app(room_of: Callable[[web.Request], Room], rooms: Callable[[], Iterable[Room]],
+             same_origin: Callable[[web.Request], bool],
+             routes: Iterable[web.RouteDef] = ()) -> web.Application:
+    """The console's page and socket for the room ``room_of(request)`` gives (it raises
+    an HTTP error for a request that has none: a served player's unknown token), and
+    the pump that runs a round of every room of ``rooms()`` ``UPDATE_HZ`` times a
+    second; ``routes`` go before the page's own. The page's own links carry the query
+    it was asked with (a served player's token)."""
     static = resources.files("swarm_operator") / "static"
-    sockets: set[web.WebSocketResponse] = set()
-    origins = allowed_origins(host, port)
 
     async def page(request: web.Request) -> web.Response:
+        room_of(request)
         name = request.match_info.get("name", "index.html")
         kinds = {"html": "text/html", "js": "text/javascript", "css": "text/css"}
         kind = kinds.get(name.rsplit(".", 1)[-1])
         if kind is None or "/" in name or not (static / name).is_file():
             raise web.HTTPNotFound()
-        return web.Response(text=(static / name).read_text(), content_type=kind,
+        text = (static / name).read_text()
+        if kind == "text/html" and request.query:
+            query = html.escape(urlencode(request.query))
+            text = OWN_LINK.sub(lambda m: f'{m[1]}="{m[2]}?{query}"', text)
+        return web.Response(text=text, content_type=kind,
                             headers={"Cache-Control": "no-store"})
 
     async def socket(request: web.Request) -> web.WebSocketResponse:
-        origin = request.headers.get("Origin", "")
-        same = host in ("0.0.0.0", "::") and origin == f"http://{request.host}"
-        if origin not in origins and not same:
+        room = room_of(request)
+        if not same_origin(request):
+            origin = request.headers.get("Origin", "")
             log.warning("refused a WebSocket from origin %r", origin)
             raise web.HTTPForbidden(text=f"origin {origin!r} not allowed")
         ws = web.WebSocketResponse(heartbeat=10.0)
         await ws.prepare(request)
-        sockets.add(ws)
-        await ws.send_json(console.hello())
-        await ws.send_json(console.update(full=True))
-        try:
-            async for msg in ws:
-                if msg.type != WSMsgType.TEXT:
-                    continue
-                await ws.send_json(_act(console, pubs, msg.data))
-        finally:
-            sockets.discard(ws)
+        await room.attend(ws)
         return ws
-
-    async def broadcast(message: dict[str, Any]) -> None:
-        text = json.dumps(message)
-        await asyncio.gather(*(ws.send_str(text) for ws in list(sockets)),
-                             return_exceptions=True)
 
     async def pump(app: web.Application) -> Any:
         async def loop() -> None:
             while True:
-                console.run_posted()
-                if console.take("hello"):
-                    await broadcast(console.hello())
-                    await broadcast(console.update(full=True) or {})
-                if console.take("study"):
-                    await broadcast({"type": "study", "study": console.study})
-                for _, key, payload in inbox.drain():
-                    console.absorb(key, payload)
-                update = console.update()
-                if update is not None and sockets:
-                    await broadcast(update)
+                for room in list(rooms()):
+                    await room.round()
                 await asyncio.sleep(1.0 / UPDATE_HZ)
 
         task = asyncio.create_task(loop())
         yield
         task.cancel()
-        for ws in list(sockets):
-            await ws.close()
+
+    async def close_pages(app: web.Application) -> None:
+        # on shutdown, before the server waits for the requests still open (a page's
+        # socket is one until it closes)
+        await asyncio.gather(*(ws.close() for room in rooms() for ws in list(room.sockets)),
+                             return_exceptions=True)
 
     app = web.Application()
+    app.add_routes(list(routes))
     app.router.add_get("/", page)
     app.router.add_get("/ws", socket)
     app.router.add_get("/{name}", page)
     app.cleanup_ctx.append(pump)
+    app.on_shutdown.append(close_pages)
     return app
 
 
-def _act(console: Console, pubs: bus.Publishers, text: str) -> dict[str, Any]:
+def _act(console: Console, link: Link | None, text: str) -> dict[str, Any]:
     try:
         action = page_action(text)
         if action.type == "start":
             if console.on_start is None:
                 raise ValueError("start: there is no study; the game starts by itself")
             return {"type": "notice", "text": console.on_start()}
+        if link is None:
+            raise ValueError("the game has not started")
         key, cmd = console.command(action)
     except ValueError as exc:
         return {"type": "notice", "text": str(exc)}
-    pubs.put(key, encode(cmd))
+    link.pubs.put(key, encode(cmd))
     log.debug("web: %s %s%s at t=%.2f s", cmd.op, cmd.robot or "fleet",
-             f" {cmd.policy}" if cmd.policy else "", cmd.t_s)
+              f" {cmd.policy}" if cmd.policy else "", cmd.t_s)
     return {"type": "sent", "key": console.keys.relative(key), "command": to_dict(cmd)}
 
 
@@ -361,30 +453,28 @@ def serve(options: bus.BusOptions, console: Console, host: str = "127.0.0.1",
           announce: Callable[[str], None] = lambda url: print(url, flush=True)) -> int:
     """Serve ``console`` on the bus until SIGINT/SIGTERM or ``stop``; ``announce`` gets the
     URL once the page is served. Commands can go to ``robots`` (default: the game's)."""
-    keys = console.keys
-    with bus.open_session(options) as session:
-        inbox = bus.Inbox(session)
-        for key in (keys.clock, keys.event, keys.robot("*", "pose"), keys.robot("*", "state"),
-                    keys.robot("*", "path")):
-            inbox.subscribe(key)
-        token = session.liveliness().declare_token(keys.alive("operator", "web"))
-        # declared up front: a declaration mid-game can stall the router (see bus.Publishers)
-        pubs = bus.Publishers(session, [keys.fleet_cmd, *(keys.robot(r, "cmd") for r in
-                                                          (robots or console.robot_ids()))])
-        app = make_app(console, pubs, inbox, host, port)
-        asyncio.run(_serve(app, host, port, stop, announce))
-        token.undeclare()
+    link = Link.open(options, console.keys, robots or console.robot_ids())
+    try:
+        room = Room(console, link)
+        app = make_app(lambda request: room, lambda: (room,), origin_check(host, port))
+        asyncio.run(run_app(app, host, port, stop, announce))
+    finally:
+        link.close()
     return 0
 
 
-async def _serve(app: web.Application, host: str, port: int, stop: threading.Event | None,
-                 announce: Callable[[str], None]) -> None:
-    runner = web.AppRunner(app, handle_signals=False)
+async def run_app(app: web.Application, host: str, port: int, stop: threading.Event | None,
+                  announce: Callable[[str], None], ssl_context: ssl.SSLContext | None = None,
+                  access_log: bool = True) -> None:
+    """Serve ``app`` on HOST:PORT (over TLS with ``ssl_context``) until SIGINT/SIGTERM
+    (from the main thread) or ``stop``; ``announce`` gets the URL once it listens."""
+    runner = web.AppRunner(app, handle_signals=False,
+                           access_log=access_logger if access_log else None)
     await runner.setup()
-    site = web.TCPSite(runner, host, port)
+    site = web.TCPSite(runner, host, port, ssl_context=ssl_context)
     await site.start()
     shown = f"[{host}]" if ":" in host else host
-    announce(f"http://{shown}:{port}/")
+    announce(f"{'https' if ssl_context else 'http'}://{shown}:{port}/")
     done = asyncio.Event()
     loop = asyncio.get_running_loop()
     if threading.current_thread() is threading.main_thread():

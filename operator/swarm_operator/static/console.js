@@ -89,6 +89,7 @@
     document.getElementById("gameno").textContent =
       `game ${s.game} of ${s.games}` + (s.config ? ` (config ${s.config})` : "");
     const text = { ready: "Press start when you are ready.", starting: "starting the game…",
+                   queued: `waiting for a free game: place ${s.place} in the queue`,
                    playing: "playing", mining: "mining your games…",
                    done: s.report ? `done; report: ${s.report}` : "done" }[s.state] || s.state;
     document.getElementById("studytext").textContent = (s.last ? `${s.last}. ` : "") + text;
@@ -173,7 +174,9 @@
   }
 
   function connect() {
-    socket = new WebSocket(`ws://${location.host}/ws`);
+    // the page's own query goes along: a served player's token
+    const scheme = location.protocol === "https:" ? "wss" : "ws";
+    socket = new WebSocket(`${scheme}://${location.host}/ws${location.search}`);
     socket.onmessage = (e) => onMessage(JSON.parse(e.data));
     socket.onclose = () => {
       const finished = game.study ? game.study.state === "done" : game.over;
