@@ -25,9 +25,6 @@ ORDER = ["play", "study", "serve",
          "mine", "deploy", "experiment", "learn", "demo", "make-game",
          "router", "world", "agent", "tracker", "operator", "ros2-robot",
          "echo", "list", "cmd"]
-# swarm/recording/recorder.py is being rewritten elsewhere: its add_commands still calls
-# sub.add_parser itself (no description, no examples, its own "(default 10; ...)")
-NOT_YET = {"record"}
 
 
 def subcommands_of(parser: argparse.ArgumentParser) -> dict[str, argparse.ArgumentParser]:
@@ -53,13 +50,11 @@ def every_subcommand() -> list[tuple[str, argparse.ArgumentParser]]:
 SUBCOMMANDS = every_subcommand()
 
 
-def params(*, not_yet: bool) -> list:
-    return [pytest.param(parser, id=words, marks=[pytest.mark.xfail(
-        strict=True, reason="swarm/recording/recorder.py's add_commands: not add_command yet")]
-        if not_yet and words in NOT_YET else []) for words, parser in SUBCOMMANDS]
+def params() -> list:
+    return [pytest.param(parser, id=words) for words, parser in SUBCOMMANDS]
 
 
-@pytest.mark.parametrize("parser", params(not_yet=True))
+@pytest.mark.parametrize("parser", params())
 def test_every_subcommand_has_a_description_and_examples(parser):
     assert parser.description and parser.description.strip()
     help = parser.format_help()
@@ -69,7 +64,7 @@ def test_every_subcommand_has_a_description_and_examples(parser):
     assert any(e.strip().startswith(f"clickswarm {parser.prog.split()[1]}") for e in examples)
 
 
-@pytest.mark.parametrize("parser", params(not_yet=True))
+@pytest.mark.parametrize("parser", params())
 def test_every_flag_has_a_help_and_says_its_default_once(parser):
     formatter = parser._get_formatter()
     for action in parser._actions:
