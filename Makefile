@@ -28,8 +28,11 @@ system-deps:
 demo: $(STAMP)
 	$(VPY) -m clickswarm demo --out report
 
+# two test files at a time (pytest-xdist, a file's tests on one worker): most of the suite
+# waits on games of separate processes, so a 2-core host gets through it in about half
+# of the time
 test: $(STAMP)
-	$(VPY) -m pytest -q
+	$(VPY) -m pytest -q -n 2 --dist loadfile
 
 # the guide (mkdocs.yml, docs/): a broken link, a missing page or an unknown anchor fails
 docs: $(STAMP)
