@@ -37,7 +37,7 @@ import zenoh  # noqa: E402
 
 from swarm import bus  # noqa: E402
 from swarm.arena import load_game  # noqa: E402
-from swarm.netns import PORT, Hosts, exit_on_sigterm, netns_available  # noqa: E402
+from swarm.netns import PORT, Hosts, ready_for_hosts  # noqa: E402
 
 HOST_NAMES = "abcdefgh"
 CLOCK_TICKS = os.sysconf("SC_CLK_TCK")
@@ -236,11 +236,8 @@ def main() -> int:
                      f"{len(HOST_NAMES)} hosts and at least one robot per host")
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(message)s")
-    why = netns_available()
-    if why:
-        print(f"hosts bench skipped: {why}")
+    if not ready_for_hosts("hosts bench"):
         return 0
-    exit_on_sigterm()
     with tempfile.TemporaryDirectory() as tmp:
         try:
             result = run(args, Path(tmp))

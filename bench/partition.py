@@ -28,7 +28,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from swarm import bus, messages  # noqa: E402
-from swarm.netns import PORT, Hosts, exit_on_sigterm, netns_available  # noqa: E402
+from swarm.netns import PORT, Hosts, ready_for_hosts  # noqa: E402
 
 
 class Timeline:
@@ -126,11 +126,8 @@ def main() -> int:
                         help="realtime game speed (slow, so the game outlasts the cuts)")
     args = parser.parse_args()
     logging.basicConfig(level=logging.WARNING)
-    why = netns_available()
-    if why:
-        print(f"partition bench skipped: {why}")
+    if not ready_for_hosts("partition bench"):
         return 0
-    exit_on_sigterm()
     with tempfile.TemporaryDirectory() as tmp:
         cuts = run(args.cuts, args.hold, args.host, args.speed, args.routers == "per-host",
                    Path(tmp))

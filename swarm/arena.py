@@ -12,7 +12,6 @@ a bad file fails at load with one line naming the file and the path of the bad f
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field
 from functools import cached_property
 from importlib import resources
@@ -23,7 +22,7 @@ import msgspec
 import numpy as np
 from msgspec import UNSET, UnsetType
 
-from swarm.datafile import TOML_WORDS, convert
+from swarm.datafile import TOML_WORDS, convert, read_toml
 from swarm.messages import Name, Real, RobotId
 
 ROBOT_RADIUS_M = 0.06
@@ -246,14 +245,7 @@ def _names(kind: str) -> list[str]:
 
 
 def _read_toml(path: Path, what: str) -> dict[str, Any]:
-    try:
-        return tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"{what} {path}: no such file") from None
-    except OSError as exc:
-        raise ConfigError(f"{what} {path}: {(exc.strerror or str(exc)).lower()}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{what} {path}: not valid TOML ({exc})") from None
+    return read_toml(path, f"{what} {path}", ConfigError)
 
 
 # The files as msgspec checks them; other keys (the arena's ``doorway_m``) are notes.

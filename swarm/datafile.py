@@ -10,7 +10,9 @@ known) stay with each file's loader, which says the path of what it found wrong 
 from __future__ import annotations
 
 import re
+import tomllib
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any, TypeVar, get_args
 
 import msgspec
@@ -59,3 +61,16 @@ def convert(value: Any, kind: type[T], where: str, words: Mapping[str, str] = JS
         return msgspec.convert(value, kind)
     except msgspec.ValidationError as exc:
         raise error(f"{where}: {explain(exc, words, root)}") from None
+
+
+def read_toml(path: Path, where: str, error: type[ValueError] = ValueError) -> dict[str, Any]:
+    """The TOML file at ``path`` as dicts and lists; ``error`` "WHERE: what was wrong"
+    when it cannot be read or is not TOML."""
+    try:
+        return tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise error(f"{where}: no such file") from None
+    except OSError as exc:
+        raise error(f"{where}: {(exc.strerror or str(exc)).lower()}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise error(f"{where}: not valid TOML ({exc})") from None

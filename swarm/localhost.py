@@ -76,7 +76,7 @@ def wait_for(ready: Callable[[], T], timeout_s: float, what: str, interval_s: fl
         time.sleep(interval_s)
 
 
-def wait_port(port: int, timeout_s: float = 15.0) -> None:
+def wait_port(port: int, timeout_s: float = 60.0) -> None:
     wait_for(lambda: listens(port), timeout_s, f"the router did not listen on 127.0.0.1:{port}")
 
 

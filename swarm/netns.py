@@ -77,6 +77,18 @@ def exit_on_sigterm() -> None:
     signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
 
 
+def ready_for_hosts(script: str) -> bool:
+    """For a script's main thread: True when namespaces can be made here, SIGTERM then
+    exiting as Ctrl-C does (:func:`exit_on_sigterm`); else it says why ``script`` is
+    skipped."""
+    why = netns_available()
+    if why:
+        print(f"{script} skipped: {why}")
+        return False
+    exit_on_sigterm()
+    return True
+
+
 class Hosts:
     """Namespace ``r`` plus one namespace per name of ``far`` (each a veth to ``r``),
     plus a veth from the caller's own namespace to ``r`` (link ``t``)."""

@@ -50,7 +50,6 @@ import secrets
 import socket
 import ssl
 import sys
-import tomllib
 from collections.abc import AsyncIterator, Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -59,7 +58,7 @@ from typing import TYPE_CHECKING, Annotated, Any
 import msgspec
 
 from swarm import commandline
-from swarm.datafile import TOML_WORDS, convert
+from swarm.datafile import TOML_WORDS, convert, read_toml
 from swarm.localhost import die_with_parent, listens, wait_for
 from swarm_launch.study import GAMES, PLAYER_NAME, Study, check, game_of, mine
 
@@ -92,12 +91,7 @@ def load_players(path: Path) -> dict[str, str]:
     """The players of the file at ``path``, name -> token; ValueError names the file and
     the field of what is wrong."""
     where = f"players file {path}"
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as exc:
-        raise ValueError(f"{where}: {(exc.strerror or str(exc)).lower()}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"{where}: not TOML: {exc}") from None
+    data = read_toml(path, where)
     tables = data.pop("players", {})
     if not isinstance(tables, dict):
         raise ValueError(f"{where}: $.players: expected tables [players.NAME], one per player")

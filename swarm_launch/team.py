@@ -29,13 +29,12 @@ team.
 from __future__ import annotations
 
 import re
-import tomllib
 from pathlib import Path
 from typing import Annotated, Literal
 
 import msgspec
 
-from swarm.datafile import TOML_WORDS, convert
+from swarm.datafile import TOML_WORDS, convert, read_toml
 
 Word = Annotated[str, msgspec.Meta(min_length=1)]
 
@@ -102,13 +101,8 @@ def load(path: str | Path) -> Team:
     """The team file at ``path``, checked, with its paths made relative to where the
     command runs; ValueError names the file, the table and the key of what is wrong."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text())
-    except OSError as exc:
-        raise ValueError(f"team file {path}: {(exc.strerror or str(exc)).lower()}") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ValueError(f"team file {path}: not TOML: {exc}") from None
     where = f"team file {path}"
+    data = read_toml(path, where)
     tables = data.pop("robots", {})
     if not isinstance(tables, dict):
         raise ValueError(f"{where}: $.robots: expected tables [robots.<id>], one per robot")

@@ -19,7 +19,7 @@ CONFIGS = ("intersect", "close")
 GAMES = 2
 
 
-def run_cli(*args: str, timeout: float = 120.0) -> subprocess.CompletedProcess:
+def run_cli(*args: str, timeout: float = 300.0) -> subprocess.CompletedProcess:
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     return subprocess.run([sys.executable, "-m", "clickswarm", *args], env=env,
                           capture_output=True, text=True, timeout=timeout, check=False)

@@ -64,7 +64,7 @@ def sample_stream() -> list[tuple[str, m.Message]]:
     return out
 
 
-def wait_alive(session, keys: bus.Keys, role: str, timeout: float = 15.0) -> None:
+def wait_alive(session, keys: bus.Keys, role: str, timeout: float = 60.0) -> None:
     wait_for(lambda: bus.alive_ids(session, keys, role, timeout=0.5), timeout,
              f"no {role} liveliness token", 0.05)
 

@@ -74,7 +74,7 @@ def write_players(path: Path, tokens: dict[str, str] = TOKENS) -> Path:
      '"alice-token-0123456789"\n', "$.players.b.token: the same as a's"),
     ('players = 3\n', "$.players: expected tables [players.NAME]"),
     ('[player.alice]\ntoken = "alice-token-0123456789"\n', "$.player: no such field"),
-    ('[players.alice\n', "not TOML"),
+    ('[players.alice\n', "not valid TOML"),
 ])
 def test_a_bad_players_file_is_one_line_naming_the_file_and_field(tmp_path: Path, text: str,
                                                                    message: str) -> None:

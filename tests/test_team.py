@@ -76,7 +76,7 @@ BAD = [
     ('[robots.r1]\npolicy = "psychic"\n', r"\$\.robots\.r1: policy 'psychic': unknown"),
     ('mode = "lockstep"\n[robots.r1]\ndrive = "ros2:/tb1"\n',
      r"robot r1 on a ROS 2 base: ROS 2 robots run on wall time"),
-    ('config = = "A"\n', r"not TOML"),
+    ('config = = "A"\n', r"not valid TOML"),
 ]
 
 
@@ -99,7 +99,7 @@ def test_a_missing_team_file_is_one_line(tmp_path):
                           capture_output=True, text=True, timeout=60)
     assert done.returncode == 2
     assert done.stderr.strip() == (f"clickswarm play: error: team file {tmp_path}/nope.toml: "
-                                   "no such file or directory")
+                                   "no such file")
 
 
 def _command_keys(session: zenoh.Session, got: dict[str, int]) -> zenoh.Subscriber:

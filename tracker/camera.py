@@ -16,7 +16,6 @@ dataclasses that check themselves and name the file and field on error.
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -24,6 +23,8 @@ from typing import Any
 
 import cv2
 import numpy as np
+
+from swarm.datafile import read_toml
 
 DEFAULT_GRID = "default"
 
@@ -223,12 +224,7 @@ def load_grid(name: str = DEFAULT_GRID) -> Grid:
     """A grid by name (``default``) or path."""
     path = _grid_path(name)
     where = f"grid {path}"
-    try:
-        data = tomllib.loads(path.read_text())
-    except FileNotFoundError:
-        raise GridError(f"{where}: no such file") from None
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise GridError(f"{where}: not valid TOML ({exc})") from None
+    data = read_toml(path, where, GridError)
     defaults = data.get("camera_defaults", {})
     cams = data.get("camera")
     if not isinstance(cams, list) or not all(isinstance(c, dict) for c in cams):
