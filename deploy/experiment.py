@@ -128,7 +128,7 @@ def run_experiment(conditions: Sequence[Condition], configs: Sequence[str], game
             for k in configs if c.runs_on(k) for seed in range(seed_base, seed_base + games)]
     with GameStore(out / GAMES_JSONL, run.resume) as store:
         records, tasks = _to_play(plan, runs, store.kept, seed_base, record, max_sim_time_s,
-                                  run.speed)
+                                  run)
         failed = 0
         with Progress(len(tasks), progress or "", unit="game", quiet=progress is None) as bar:
             for played in runner.games(tasks, out, run.jobs, run.dask):
@@ -164,7 +164,7 @@ def file_stem(label: str) -> str:
 
 def _to_play(plan: Plan, runs: list[tuple[Condition, str, int]],
              kept: dict[Key, dict[str, Any]], seed_base: int, record: bool,
-             max_sim_time_s: float, speed: float | None = None
+             max_sim_time_s: float, run: Run
              ) -> tuple[dict[Key, dict[str, Any]], list[GameTask]]:
     """The records of the games kept (played with the same policies, end and mode; not
     failed) and a task for each other game; one line per condition whose kept games are
@@ -182,7 +182,7 @@ def _to_play(plan: Plan, runs: list[tuple[Condition, str, int]],
         policy = hashes.setdefault(f"{team}|{config}", policy_of(robots, c.persona))
         fresh = {"condition": c.label, "spec": c.spec, "team": team, "config": config,
                  "seed": seed, "policy": policy, "max_sim_time_s": max_sim_time_s,
-                 "mode": Run(speed=speed).mode()}
+                 "mode": run.mode()}
         old = kept.get((c.label, config, seed))
         if old is not None and old.get("error") is None:
             if all(old.get(k, "lockstep" if k == "mode" else None) == fresh[k]
@@ -195,7 +195,7 @@ def _to_play(plan: Plan, runs: list[tuple[Condition, str, int]],
         tasks.append(GameTask(c.label, config, seed, team, c.persona, max_sim_time_s,
                               f"exp-{token}-{n}",
                               f"{file_stem(c.label)}_{config}_{seed}.rrd" if keep_rrd
-                              else None, speed=speed))
+                              else None, speed=run.speed))
     for label, n in stale.items():
         log.warning("%s: %d game(s) in %s were played with another policy or "
                     "--max-sim-time or --mode than now (a policy file changed?); they are stale "

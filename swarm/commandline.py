@@ -150,6 +150,21 @@ def version() -> str:
         return "unknown (not installed: pip install -e .)"
 
 
+class _Version(argparse.Action):
+    """``--version``: the version looked up when asked for, not at every process's start
+    (a game starts a hundred of them)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str, help: str | None = None
+                 ) -> None:
+        super().__init__(option_strings, argparse.SUPPRESS, nargs=0, help=help,
+                         default=argparse.SUPPRESS)
+
+    def __call__(self, parser: argparse.ArgumentParser, namespace: argparse.Namespace,
+                 values: Any, option_string: str | None = None) -> None:
+        print(f"{parser.prog} {version()}")
+        parser.exit(0)
+
+
 def _add_verbosity(parser: argparse.ArgumentParser, default: Any) -> None:
     """``-v``/``-q``, before the subcommand and after it alike (counted together)."""
     parser.add_argument("-v", "--verbose", action="count", default=default,
@@ -164,7 +179,7 @@ def build_parser(modules: Sequence[str], groups: Groups = ()) -> argparse.Argume
     parser = Parser(
         prog="clickswarm", formatter_class=partial(HelpFormatter, groups=groups),
         description="Teach a robot team collision avoidance from a human's clicks.")
-    parser.add_argument("--version", action="version", version=f"%(prog)s {version()}",
+    parser.add_argument("--version", action=_Version,
                         help="print the installed clickswarm's version and exit")
     _add_verbosity(parser, 0)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,

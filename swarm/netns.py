@@ -71,21 +71,15 @@ def netns_available() -> str | None:
     return None
 
 
-def exit_on_sigterm() -> None:
-    """For a script's main thread: SIGTERM exits as Ctrl-C does, through the clean-up
-    (``Hosts.destroy`` in a ``finally``) of every namespace and process."""
-    signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
-
-
 def ready_for_hosts(script: str) -> bool:
     """For a script's main thread: True when namespaces can be made here, SIGTERM then
-    exiting as Ctrl-C does (:func:`exit_on_sigterm`); else it says why ``script`` is
-    skipped."""
+    exiting as Ctrl-C does, through the clean-up (``Hosts.destroy`` in a ``finally``) of
+    every namespace and process; else it says why ``script`` is skipped."""
     why = netns_available()
     if why:
         print(f"{script} skipped: {why}")
         return False
-    exit_on_sigterm()
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(1))
     return True
 
 

@@ -421,10 +421,12 @@ class _Game:
         self.game_args = ["--config", o.config] + (["--robots", str(o.robots)]
                                                    if o.robots else [])
 
-    def start(self, role: str, ident: str, argv: list[str]) -> Any:
-        """A child on the game's bus: ``clickswarm [-q] ARGV --connect ENDPOINT ...``."""
-        return self.children.start(role, ident, [*self.flags, *argv, "--connect",
-                                                 self.endpoint, *self.common])
+    def start(self, role: str, ident: str, argv: list[str], bus: list[str] | None = None
+              ) -> Any:
+        """A child on the game's bus: ``clickswarm [-q] ARGV --connect ENDPOINT ...`` (or
+        ``bus`` in place of ``--connect ENDPOINT``)."""
+        where = ["--connect", self.endpoint] if bus is None else bus
+        return self.children.start(role, ident, [*self.flags, *argv, *where, *self.common])
 
     def start_world(self, record: str | None, summary_file: Path) -> Any:
         """The world (the bus's router, unless the game joins one), once it listens; it
@@ -434,11 +436,8 @@ class _Game:
             ([f"operator:scripted-{o.operator.removeprefix('scripted:')}"]
              if o.operator not in (None, "web") else [])
         argv = ["world", *argv_of(world_of(o, tuple(wait_for), str(summary_file)))]
-        if self.listen is None:
-            world = self.start("world", "world", argv)
-        else:
-            world = self.children.start("world", "world", [
-                *self.flags, *argv, "--listen", self.listen, *self.common])
+        world = self.start("world", "world", argv,
+                           None if self.listen is None else ["--listen", self.listen])
         if self.port is not None:
             wait_port(self.port)
         print(listen_in(self.endpoint, o.session, o.zenoh_config), file=sys.stderr, flush=True)
