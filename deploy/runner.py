@@ -3,7 +3,9 @@ this host, or as tasks of a Dask cluster (``--dask ADDRESS``).
 
 A game is a :class:`GameTask` (what :func:`swarm_launch.launch.play` needs, and the name of its
 recording), and comes back as a :class:`Played` in the order games finish. A lockstep
-game is fixed by its seed, so where it was played does not change its summary.
+game is fixed by its seed, so where it was played does not change its summary; one in
+which a robot was lost (a host too busy to keep a process's link) is played again
+(:func:`replaying_lost`).
 
 - Sequential: :func:`play_local` in this process.
 - ``--jobs N``: a process pool (``spawn``, each worker dying with this process,
@@ -22,19 +24,25 @@ game is fixed by its seed, so where it was played does not change its summary.
 from __future__ import annotations
 
 import contextlib
+import functools
 import io
 import json
+import logging
 import multiprocessing as mp
 import subprocess
 import sys
 import tempfile
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 GAME_TIMEOUT_S = 3600.0  # a remote game's subprocess is killed after this (wall time)
+# a lockstep game in which a robot was lost is played again at most this many times
+LOST_REPLAYS = 2
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -65,8 +73,37 @@ class Played:
     rrd_bytes: bytes | None = None  # a remote game's recording
 
 
+def replaying_lost(play_once: Callable[[GameTask], Played], task: GameTask) -> Played:
+    """The game played by ``play_once``; a lockstep one again (at most ``LOST_REPLAYS``
+    times) while a robot was lost in it. A lockstep game is fixed by its seed only while
+    every robot answers every tick: a robot is lost when its process or link stalls
+    (a host too busy to keep its zenoh lease), which is the host's doing, not the
+    policy's. The last game is kept, with a warning, if every try lost one."""
+    played = play_once(task)
+    for attempt in range(LOST_REPLAYS + 1):
+        lost = _lost(played)
+        if not lost or task.speed is not None:
+            break
+        again = attempt < LOST_REPLAYS
+        log.warning("%s %s seed %d: robot(s) %s lost (a stalled process or link); %s",
+                    task.label, task.config, task.seed, ",".join(lost),
+                    "playing it again" if again else "kept as it is")
+        if again:
+            played = play_once(task)
+    return played
+
+
+def _lost(played: Played) -> list[str]:
+    robots = (played.summary or {}).get("robots", {})
+    return [r for r, s in robots.items() if s.get("lost")]
+
+
 def play_local(task: GameTask, out: Path) -> Played:
     """Play the game in this process, recording to ``out/rrd``."""
+    return replaying_lost(functools.partial(_play_here, out=out), task)
+
+
+def _play_here(task: GameTask, out: Path) -> Played:
     from swarm_launch.launch import PlayOptions, play
 
     rrd = out / "rrd" / task.rrd if task.rrd else None
@@ -109,6 +146,10 @@ def _repoint(team: str, paths: dict[str, str]) -> str:
 def play_remote(task: GameTask) -> Played:
     """A Dask task: ``clickswarm play`` on this host in a subprocess, the policy files
     written to a folder of its own; the summary names them as the client did."""
+    return replaying_lost(_play_subprocess, task)
+
+
+def _play_subprocess(task: GameTask) -> Played:
     with tempfile.TemporaryDirectory(prefix="clickswarm-task-") as tmp:
         paths = {}
         for i, (path, content) in enumerate(task.files):

@@ -146,7 +146,7 @@ class _Robot:
     swapping: bool = False  # a set_policy among them: its reach is not known yet
     assigned: list[str] = field(default_factory=list)
     joined_at: int = -1  # tick at which it (re)joined: not waited for before the next one
-    lost_at: int = -1  # tick at which it was lost
+    lost_at: int = -1  # tick at which it was last lost (-1: never, even if back since)
 
 
 class World:
@@ -517,7 +517,7 @@ def _robot_summary(robot: _Robot) -> dict[str, Any]:
     if s is None:
         return {"policy": "", "visited": [], "pauses": 0, "pause_time_s": 0.0,
                 "average_pause_s": 0.0, "pauses_by": {}, "path_length_m": 0.0,
-                "lost": robot.lost, "dropped": 0, "late_inputs": 0}
+                "lost": robot.lost_at >= 0, "dropped": 0, "late_inputs": 0}
     return {
         "policy": s.policy,
         "visited": list(s.visited),
@@ -526,7 +526,7 @@ def _robot_summary(robot: _Robot) -> dict[str, Any]:
         "average_pause_s": round(s.pause_time_s / s.pauses, 3) if s.pauses else 0.0,
         "pauses_by": dict(sorted(s.pauses_by.items())),
         "path_length_m": round(s.path_length_m, 3),
-        "lost": robot.lost,
+        "lost": robot.lost_at >= 0,  # at some time: a robot back since is no clean game
         "dropped": s.dropped,
         "late_inputs": s.late_inputs,
     }

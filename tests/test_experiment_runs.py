@@ -307,3 +307,35 @@ def test_without_dask_the_flag_says_what_to_install(tmp_path):
     assert done.stderr.strip() == (
         "clickswarm experiment: error: --dask needs dask.distributed, which is not installed: "
         "pip install 'clickswarm[cluster]' (or 'dask[distributed]')")
+
+
+def _fake(lost_in: list[bool], speed: float | None = None):
+    """A task and a play_once whose games lose a robot as ``lost_in`` says, one a try."""
+    task = runner.GameTask(label="fixed", config="A", seed=1, team="fixed", persona=None,
+                           max_sim_time_s=60.0, session="s", rrd=None, speed=speed)
+    tries: list[int] = []
+
+    def play_once(t: runner.GameTask) -> runner.Played:
+        lost = lost_in[len(tries)]
+        tries.append(len(tries))
+        return runner.Played(t, {"robots": {"r1": {"lost": False}, "r2": {"lost": lost}},
+                                 "try": len(tries)})
+    return task, play_once, tries
+
+
+@pytest.mark.parametrize(("lost_in", "speed", "plays", "kept_try"), [
+    ([False], None, 1, 1),  # a clean game is played once
+    ([True, False], None, 2, 2),  # a robot lost: played again, the clean one kept
+    ([True, True, True], None, 3, 3),  # lost every time: the last kept, no fourth try
+    ([True], 4.0, 1, 1),  # realtime: a lost robot is what happened, not played again
+])
+def test_a_lockstep_game_with_a_lost_robot_is_played_again(lost_in, speed, plays, kept_try,
+                                                          caplog):
+    task, play_once, tries = _fake(lost_in, speed)
+    played = runner.replaying_lost(play_once, task)
+    assert len(tries) == plays and played.summary["try"] == kept_try
+    said = [r.getMessage() for r in caplog.records if r.name == "deploy.runner"]
+    assert len(said) == (plays if lost_in[-1] else plays - 1) * (speed is None)
+    if said:
+        assert said[0] == "fixed A seed 1: robot(s) r2 lost (a stalled process or link); " \
+                          "playing it again"
