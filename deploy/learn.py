@@ -154,13 +154,15 @@ def play_games(o: LearnOptions, folder: Path, policy: str, seeds: Sequence[int],
 
 def agreement_pct(policy: str, ds: Dataset) -> float | None:
     """Percent of the labelled vectors ``ds`` on which the policy's tree says what the
-    player did (``none``: never a pause); None without vectors."""
-    if len(ds) == 0:
+    player did (``none``: never a pause); None without vectors, or for a policy that is
+    no tree (``clickswarm study --assist fixed``)."""
+    if len(ds) == 0 or not (policy == "none" or policy.startswith("mined:")):
         return None
     if policy == "none":
         said = np.zeros(len(ds), dtype=np.int64)
     else:
-        tree = MinedTree.load(policy.removeprefix("mined:"))
+        path, _, mode = policy.removeprefix("mined:").rpartition("@")
+        tree = MinedTree.load(path if mode in ("hold", "toggle") else policy[len("mined:"):])
         said = np.array([tree.predict(row.tolist()) for row in ds.X], dtype=np.int64)
     return round(float(100.0 * np.mean(said == ds.y)), 2)
 
@@ -193,33 +195,45 @@ def round_record(k: int, policy: str, results: list[GameResult], ds: Dataset,
     }
 
 
-def learn(o: LearnOptions) -> list[dict[str, Any]]:
-    """Run the rounds; write DIR/round-k/, rounds.json, learning.png (and
-    evaluation.json with evaluation seeds); return the rounds' records."""
+def mine_round(k: int, policy: str, results: list[GameResult],
+               so_far: Sequence[GameResult], folder: Path, out: Path, played_s: float,
+               player: str) -> dict[str, Any]:
+    """Round ``k``'s tree, mined from the games of ``so_far`` with clicks (every round's
+    so far, this round's ``results`` among them; DAgger's aggregate) into
+    ``folder/policy.json``; rounds.json's record of the round, which ran ``policy``
+    (``played_s``: the wall time its games took). ``clickswarm study --assist`` mines a
+    person's rounds with it too. ValueError when ``player`` clicked in none of them."""
     from miner.mine import mine_games
     from miner.vectors import training_set
 
+    start = time.monotonic()
+    with_clicks = [r for r in so_far if r.game is not None and r.game.clicks]
+    if not with_clicks:
+        raise ValueError(f"round {k}: {player} clicked in none of the games so far; "
+                         "nothing to mine")
+    mined = mine_games([r.game for r in with_clicks if r.game is not None],
+                       [r.source for r in with_clicks if r.source is not None], folder,
+                       features=FEATURES, dagger=True)[0]
+    ds = training_set([r.game for r in results if r.game is not None and r.game.clicks],
+                      None, FEATURES, dagger=True)
+    return round_record(k, policy, results, ds, f"mined:{mined.out / 'policy.json'}",
+                        mined.doc, played_s + time.monotonic() - start, out)
+
+
+def learn(o: LearnOptions) -> list[dict[str, Any]]:
+    """Run the rounds; write DIR/round-k/, rounds.json, learning.png (and
+    evaluation.json with evaluation seeds); return the rounds' records."""
     o.out.mkdir(parents=True, exist_ok=True)
     rounds: list[dict[str, Any]] = []
-    games_so_far: list[Game] = []
-    sources: list[Source] = []
+    so_far: list[GameResult] = []
     for k in range(1, o.rounds + 1):
         start = time.monotonic()
         folder = o.out / f"round-{k}"
         policy = policy_of(o.out, k)
         results = play_games(o, folder, policy, o.seeds, o.persona, record=True)
-        with_clicks = [r for r in results if r.game is not None and r.game.clicks]
-        games_so_far += [r.game for r in with_clicks if r.game is not None]
-        sources += [r.source for r in with_clicks if r.source is not None]
-        if not games_so_far:
-            raise ValueError(f"round {k}: {o.player} clicked in none of the games so far; "
-                             "nothing to mine")
-        mined = mine_games(games_so_far, sources, folder, features=FEATURES,
-                           dagger=True)[0]
-        ds = training_set([r.game for r in with_clicks if r.game is not None],
-                          None, FEATURES, dagger=True)
-        record = round_record(k, policy, results, ds, f"mined:{mined.out / 'policy.json'}",
-                              mined.doc, time.monotonic() - start, o.out)
+        so_far += results
+        record = mine_round(k, policy, results, so_far, folder, o.out,
+                            time.monotonic() - start, o.player)
         rounds.append(record)
         log.info("round %d: %s", k, describe(record))
         write_rounds(o.out, rounds)

@@ -9,6 +9,10 @@ token (the page, its script and style sheet, its WebSocket) gets 403 and nothing
 ``/admin?token=ADMIN`` shows the running games, the queue and each player's mined
 report. A player who closes the page and comes back with the same token finds the
 series where it was: the game in progress if it still runs, else the next one.
+With ``--assist`` every series is an assisted study's (:mod:`swarm_launch.study`): after
+each game the player's tree is mined from all their games so far (:func:`train`, in a
+process of its own as the miner) and their next game runs it, each click a correction;
+the admin page shows each player's rounds (``OUT/NAME/rounds.json``).
 
 At most ``--max-games`` games run at once (default: one per two cores). A player who
 presses start while all are taken waits in a queue, first come first served, the
@@ -50,6 +54,7 @@ import secrets
 import socket
 import ssl
 import sys
+import time
 from collections.abc import AsyncIterator, Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -60,7 +65,16 @@ import msgspec
 from swarm import commandline
 from swarm.datafile import TOML_WORDS, convert, read_toml
 from swarm.localhost import die_with_parent, listens, wait_for
-from swarm_launch.study import GAMES, PLAYER_NAME, Study, check, game_of, mine
+from swarm_launch.study import (
+    GAMES,
+    PLAYER_NAME,
+    Study,
+    add_assist_argument,
+    check,
+    game_of,
+    mine,
+    train,
+)
 
 if TYPE_CHECKING:
     from aiohttp import web
@@ -243,9 +257,10 @@ class Series:
     speed: float
     max_sim_time_s: float
     out: Path
+    assist: str | None = None  # every series assisted (Study.assist)
 
     def study(self, player: str) -> Study:
-        return Study(player, self.configs, self.games, self.out)
+        return Study(player, self.configs, self.games, self.out, assist=self.assist)
 
 
 @dataclass
@@ -275,7 +290,8 @@ class Server:
         self.lobby = Lobby(max_games)
         self.seats: dict[str, Seat] = {}
         for name, token in players.items():
-            console = web.Console(self.games[0], bus.Keys(SESSION), issued_by=name)
+            console = web.Console(self.games[0], bus.Keys(SESSION), issued_by=name,
+                                  corrections=series.assist is not None)
             console.on_start = lambda name=name: self.press_start(name)
             seat = self.seats[name] = Seat(series.study(name), token, web.Room(console))
             console.show_study(seat.study.status())
@@ -359,6 +375,7 @@ class Server:
                        listen=f"tcp/127.0.0.1:{port}")
         study.recording(k).parent.mkdir(parents=True, exist_ok=True)
         job = seat.game = Job("game", f"{study.player}-{k}", play, game, self.verbose)
+        start = time.monotonic()
         try:
             job.start()
             seat.room.link = await asyncio.to_thread(self._join, job, port, console)
@@ -368,17 +385,38 @@ class Server:
             log.warning("%s: game %d: %s", study.player, k, exc)
             study.failed(str(exc))
         else:
-            played = study.finish(console.clicks, summary)
-            print(f"{study.player}: {played.line(study.games)} -> {played.recording}",
-                  flush=True)
+            played = study.finish(console.clicks, summary, time.monotonic() - start)
+            print(f"{study.player}: {played.line(study.games)} -> {played.recording}"
+                  + (f" (policy {played.policy})" if study.assisted else ""), flush=True)
         finally:
             link, seat.room.link, seat.game, seat.bus = seat.room.link, None, None, ""
             await asyncio.to_thread(_leave, job, link)
             self.lobby.done(study.player)
         console.show_study(study.status())
         self.admit()
-        if study.state == "mining":
+        if study.assisted and study.state in ("training", "mining"):
+            self._spawn(self._train(seat))
+        elif study.state == "mining":
             self._spawn(self._mine(seat))
+
+    async def _train(self, seat: Seat) -> None:
+        """An assisted series: the tree of the game just played, mined (as a study does)
+        in a process of its own, for the player's next game; after the last game, the
+        series' end."""
+        study = seat.study
+        job = Job("trainer", f"{study.player}-{len(study.played)}", train, study)
+        try:
+            job.start()
+            record, tree, note = await job.outcome()
+        except RuntimeError as exc:
+            record, tree, note = None, "", f"no tree mined ({exc})"
+        finally:
+            await asyncio.to_thread(job.stop)
+        study.trained(record, tree, note)
+        seat.room.console.show_study(study.status())
+        print(f"{study.player}: {note}", flush=True)
+        if study.report is not None:
+            print(f"{study.player}: report: {study.report}", flush=True)
 
     def _join(self, job: Job, port: int, console: Any) -> Link:
         """The console's session on the game's bus, once its world listens (a thread)."""
@@ -452,10 +490,31 @@ def _running(seat: Seat) -> dict[str, Any]:
 def _player(seat: Seat) -> dict[str, Any]:
     """A player's series on the admin page, with the miner's report once mined."""
     report = seat.study.report
-    return {**seat.study.status(), "played": len(seat.study.played),
+    return {"rounds": [], **seat.study.status(), "played": len(seat.study.played),
             "results": [{"game": p.k, "config": p.config, "recording": str(p.recording),
-                         "clicks": p.clicks, "summary": p.summary} for p in seat.study.played],
+                         "clicks": p.clicks, "policy": p.policy, "summary": p.summary}
+                        for p in seat.study.played],
             "report_text": report.read_text() if report and report.exists() else None}
+
+
+def rounds_table(rounds: list[dict[str, Any]]) -> str:
+    """An assisted series' rounds (rounds.json's records) as an HTML table."""
+    esc = html.escape
+
+    def num(v: float | None, fmt: str) -> str:
+        return "-" if v is None else format(v, fmt)
+
+    rows = "".join(
+        f"<tr><td>{r['round']}</td><td>{esc(str(r.get('config', '')))}</td>"
+        f"<td><code>{esc(r['policy'])}</code></td><td>{r['interventions']}</td>"
+        f"<td>{num(r['interventions_per_min'], '.2f')}</td>"
+        f"<td>{num(r['mission_time_s'], '.1f')}</td><td>{num(r['pause_time_s'], '.1f')}</td>"
+        f"<td>{r['collisions']}</td><td>{num(r['agreement_pct'], '.1f')}</td>"
+        f"<td>{num(r['mined_agreement_pct'], '.1f')}</td></tr>" for r in rounds)
+    return ('<table class="rounds"><tr><th>round</th><th>config</th><th>policy</th>'
+            "<th>interventions</th><th>per min</th><th>mission s</th><th>paused s</th>"
+            "<th>collisions</th><th>agreement %</th><th>next tree's %</th></tr>"
+            f"{rows}</table>")
 
 
 def _leave(job: Job, link: Link | None) -> None:
@@ -476,6 +535,8 @@ def admin_page(status: dict[str, Any]) -> str:
     players = "".join(
         f"<h3>{esc(p['player'])}: {esc(p['state'])}, {p['played']} of {p['games']} played"
         f"</h3><p>{esc(p['last'])}</p>"
+        + (f"<p>{esc(p['assist']['text'])}</p>" if p.get("assist") else "")
+        + (rounds_table(p["rounds"]) if p["rounds"] else "")
         + (f"<pre>{esc(p['report_text'])}</pre>" if p["report_text"] else "")
         for p in status["players"])
     queue = ", ".join(esc(name) for name in status["queue"]) or "nobody"
@@ -565,6 +626,9 @@ def _check(players_file: Path, players: dict[str, str], series: Series, port: in
         raise ValueError(f"players file {players_file}: no [players.NAME] table (add one: "
                          f"clickswarm serve --players {players_file} --invite NAME)")
     check(series.study(next(iter(players))), series.speed)
+    if series.assist is not None:  # each player's trees travel on the bus: their paths' length
+        longest = max(players, key=len)
+        check(series.study(longest), series.speed)
     if not 0 < port < 65536:
         raise ValueError(f"--port {port}: expected 1-65535")
     if max_games < 1:
@@ -585,7 +649,7 @@ def _serve_command(args: argparse.Namespace) -> int:
         print(f"{url}/?token={token}")
         return 0
     series = Series(args.games, tuple(c.strip() for c in args.configs.split(",")),
-                    args.speed, args.max_sim_time, args.out)
+                    args.speed, args.max_sim_time, args.out, args.assist)
     return main(args.players, series, args.port, args.host, args.max_games, args.admin_token,
                 (args.tls_cert, args.tls_key), args.verbose)
 
@@ -601,7 +665,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
             without a player's token get 403; /admin?token=ADMIN shows the games, the queue
             and the reports. --invite NAME adds a player and prints their link.""",
         examples=["clickswarm serve --players players.toml --invite alice",
-                  "clickswarm serve --players players.toml --port 8080 --games 5",
+                  "clickswarm serve --players players.toml --port 8080 --games 4 --assist",
                   "clickswarm serve --players players.toml --host 0.0.0.0 "
                   "--tls-cert cert.pem --tls-key key.pem"],
         func=_serve_command)
@@ -626,6 +690,7 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    f"cores, {default_max_games()} here)")
     p.add_argument("--out", type=Path, default=Path("study"), metavar="DIR",
                    help="study folder; each player's games go to OUT/PLAYER/")
+    add_assist_argument(p)
     p.add_argument("--admin-token", metavar="TOKEN",
                    help="the admin page's token (default: a fresh one, printed at start)")
     p.add_argument("--tls-cert", metavar="FILE", help="serve HTTPS: the certificate (PEM)")

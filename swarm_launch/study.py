@@ -17,6 +17,17 @@ into ``OUT/NAME/`` (report.md, policy.json, range.png, train.arff) and the
 report's path is printed. Several players' studies mined together
 (``clickswarm mine OUT/*/*.rrd --by-operator --out OUT``) give one policy per player.
 
+Assisted (``--assist``; :mod:`deploy.learn`'s correction loop with a person for the
+scripted expert): game 1 is free play (policy ``none``; ``--assist POLICY``: POLICY),
+and after each game k the player's tree is mined from all their games so far
+(:func:`deploy.learn.mine_round`, as ``clickswarm learn`` mines a round) into
+``OUT/NAME/round-k/``; game k + 1 runs it (``mined:OUT/NAME/round-k/policy.json``).
+The console marks each click as a correction: a click on a robot the policy lets go
+pauses it, on one it holds releases it (a resume), each Command with ``intervention``
+and ``policy_said`` (what the robot's state showed the policy had decided). Each
+round's figures go to ``OUT/NAME/rounds.json`` (learn's records, one a game), shown on
+the page; the last round's ``report.md`` is the series' report.
+
 :class:`Study` is the series without I/O (which game is next, where it goes,
 what the page shows); :func:`main` is the edge: router, console, games, miner.
 ``clickswarm serve`` (:mod:`swarm_launch.serve`) runs many players' series at once with
@@ -31,6 +42,7 @@ import re
 import signal
 import sys
 import threading
+import time
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -58,6 +70,8 @@ class Played:
     recording: Path
     clicks: int
     summary: dict[str, Any]
+    policy: str = "none"  # what the robots ran
+    wall_s: float = 0.0  # how long the game took
 
     def line(self, games: int) -> str:
         s = self.summary
@@ -81,6 +95,11 @@ class Study:
     last: str = ""  # what the page says about the game before
     report: Path | None = None
     place: int = 0  # in the queue for a game, when queued (1: next)
+    # assisted (--assist): None, not; "", game 1 is free play; else game 1's policy
+    assist: str | None = None
+    tree: str = ""  # the player's latest tree (policy.json), once one is mined
+    trees: dict[str, int] = field(default_factory=dict)  # each tree's round (game mined after)
+    rounds: list[dict[str, Any]] = field(default_factory=list)  # rounds.json's records
 
     def __post_init__(self) -> None:
         if not PLAYER_NAME.match(self.player):
@@ -101,7 +120,44 @@ class Study:
         return self.configs[(k - 1) % len(self.configs)]
 
     def recording(self, k: int) -> Path:
-        return self.out / self.player / f"{self.config(k)}-{k}.rrd"
+        return self.folder / f"{self.config(k)}-{k}.rrd"
+
+    @property
+    def folder(self) -> Path:
+        """Where the player's recordings (and an assisted series' rounds) go."""
+        return self.out / self.player
+
+    @property
+    def assisted(self) -> bool:
+        return self.assist is not None
+
+    def policy(self, k: int | None = None) -> str:
+        """The robots' policy in game k (default: the game being played, or the next):
+        ``none``; assisted, the player's latest tree, or before there is one the first
+        game's policy."""
+        k = self.k if k is None else k
+        if k <= len(self.played):
+            return self.played[k - 1].policy
+        if not self.assisted:
+            return "none"
+        return f"mined:{self.tree}" if self.tree else (self.assist or "none")
+
+    def tree_round(self, k: int | None = None) -> int | None:
+        """The round whose tree game k runs (None: no tree of the player's)."""
+        return self.trees.get(self.policy(k).removeprefix("mined:"))
+
+    def assist_text(self) -> str:
+        """What the page says of the assistance in game k."""
+        policy, k = self.policy(), self.tree_round()
+        if k is not None:
+            return (f"assisted: the robots run your tree of round {k} "
+                    f"({Path(policy.removeprefix('mined:')).relative_to(self.folder)}); click "
+                    "a robot it lets go to pause it, one it holds to release it")
+        if policy == "none":
+            return ("assisted series: the robots run no policy in this game (free play); "
+                    "after it they run the tree mined from your clicks")
+        return (f"assisted: the robots run {policy}; click a robot it lets go to pause it, "
+                "one it holds to release it")
 
     def start(self) -> str:
         """The player pressed start (or, queued, their turn came)."""
@@ -116,13 +172,32 @@ class Study:
             raise ValueError(f"game {self.k} cannot wait: the study is {self.state}")
         self.state, self.place = "queued", place
 
-    def finish(self, clicks: int, summary: dict[str, Any]) -> Played:
+    def finish(self, clicks: int, summary: dict[str, Any], wall_s: float = 0.0) -> Played:
         k = self.k
-        played = Played(k, self.config(k), self.recording(k), clicks, summary)
+        played = Played(k, self.config(k), self.recording(k), clicks, summary,
+                        self.policy(k), wall_s)
         self.played.append(played)
         self.last = played.line(self.games)
-        self.state = "mining" if len(self.played) >= self.games else "ready"
+        self.state = ("mining" if len(self.played) >= self.games
+                      else "training" if self.assisted else "ready")
         return played
+
+    def trained(self, record: dict[str, Any] | None, tree: str, note: str) -> None:
+        """An assisted series' tree of the game just played is mined (``tree``: its
+        policy.json; "" and ``record`` None when there was nothing to mine): the next
+        game runs it."""
+        if record is not None:
+            self.rounds.append(record)
+        if tree:
+            self.tree, self.trees[tree] = tree, len(self.played)
+        if self.state == "training":
+            self.last = f"{self.last}; {note}" if note else self.last
+            self.state = "ready"
+        elif self.state == "mining":  # the last game's: the series is done
+            report = Path(self.tree).parent / "report.md" if self.tree else None
+            rounds = self.folder / "rounds.json"
+            self.mined(report, f"{note}; rounds: {rounds}" if report else
+                       f"nothing mined: {note}")
 
     def failed(self, reason: str) -> None:
         """The game could not be played: the player may start it again."""
@@ -142,16 +217,30 @@ class Study:
         return {"player": self.player, "game": self.k, "games": self.games,
                 "config": self.config(self.k), "state": self.state, "last": self.last,
                 "report": str(self.report) if self.report else None,
-                **({"place": self.place} if self.state == "queued" else {})}
+                **({"place": self.place} if self.state == "queued" else {}),
+                **({"assist": {"policy": self.policy(), "round": self.tree_round(),
+                               "text": self.assist_text()},
+                    "rounds": self.rounds} if self.assisted else {})}
 
 
 def check(study: Study, speed: float) -> None:
     """The series' games, checked before any starts: a bad configuration or speed fails
     here, not after a game."""
+    from swarm import policies
     from swarm.arena import load_game
 
     for config in set(study.configs):
-        load_game(config)
+        game = load_game(config)
+        if study.assist:
+            try:
+                policies.parse_team(study.assist, [r.id for r in game.robots])
+            except (ValueError, OSError) as exc:
+                raise ValueError(f"--assist {study.assist}: {exc}") from None
+    if study.assisted:  # the trees' policy spec travels on the bus
+        try:
+            policies.check_length(f"mined:{study.folder / f'round-{study.games}' / 'policy.json'}")
+        except ValueError as exc:
+            raise ValueError(f"--out {study.out}: {exc}") from None
     if speed <= 0:
         raise ValueError(f"--speed {speed}: expected a positive number")
 
@@ -159,17 +248,43 @@ def check(study: Study, speed: float) -> None:
 def game_of(study: Study, k: int, speed: float, max_sim_time_s: float, session: str,
             **bus: Any) -> PlayOptions:
     """Game k of the series as ``play`` runs it: realtime, no policy (keeping the robots
-    apart is the player's job), seed k, recorded to its place in the study; ``bus`` holds
-    the game's bus fields of :class:`PlayOptions` (connect or listen, zenoh_config)."""
+    apart is the player's job; assisted, the player's tree: :meth:`Study.policy`), seed
+    k, recorded to its place in the study; ``bus`` holds the game's bus fields of
+    :class:`PlayOptions` (connect or listen, zenoh_config)."""
     from swarm_launch.launch import PlayOptions
 
-    return PlayOptions(config=study.config(k), policy="none", seed=k, mode="realtime",
+    return PlayOptions(config=study.config(k), policy=study.policy(k), seed=k, mode="realtime",
                        speed=speed, max_sim_time_s=max_sim_time_s, session=session,
                        record=str(study.recording(k)), **bus)
 
 
+def train(study: Study) -> tuple[dict[str, Any] | None, str, str]:
+    """An assisted series after game k: the tree of round k mined from all the player's
+    games so far into ``OUT/NAME/round-k/`` (as ``clickswarm learn`` mines a round), and
+    ``OUT/NAME/rounds.json`` written with its record; (the record, the tree's
+    policy.json, what to say), (None, "", why) when there was nothing to mine."""
+    from deploy.learn import GameResult, describe, mine_round, write_rounds
+    from miner.mine import load_game
+
+    results = []
+    for p in study.played:
+        game, source = load_game(p.recording)
+        results.append(GameResult(p.config, p.k, p.summary, game, source))
+    last = study.played[-1]
+    k, folder = last.k, study.folder / f"round-{last.k}"
+    try:
+        record = mine_round(k, last.policy, results[-1:], results, folder, study.folder,
+                            last.wall_s, study.player)
+    except ValueError as exc:
+        return None, "", f"no tree mined ({exc})"
+    record = {"round": record.pop("round"), "config": last.config, **record}
+    write_rounds(study.folder, [*study.rounds, record])
+    return record, str(folder / "policy.json"), f"round {k}: {describe(record)}"
+
+
 def mine(study: Study) -> tuple[Path | None, str]:
-    """Mine the player's games into ``OUT/NAME/``; (report, what to say)."""
+    """Mine the player's games into ``OUT/NAME/``; (report, what to say). (An assisted
+    series is mined after every game instead: :func:`train`.)"""
     from miner.mine import mine_files
 
     files = study.to_mine()
@@ -201,7 +316,8 @@ class _Console:
         self.url = ""
         self.error: BaseException | None = None
         self.games = [load_game(study.config(k)) for k in range(1, study.games + 1)]
-        self.console = web.Console(self.games[0], bus.Keys(SESSION), issued_by=study.player)
+        self.console = web.Console(self.games[0], bus.Keys(SESSION), issued_by=study.player,
+                                   corrections=study.assisted)
         self.console.show_study(study.status())
         self.console.on_start = self._on_start
         robots = sorted({r.id for g in self.games for r in g.robots})
@@ -292,6 +408,10 @@ def main(study: Study, speed: float = 1.0, port: int = 8080, max_sim_time_s: flo
             _play_next(study, console, game_of(study, study.k, speed, max_sim_time_s, SESSION,
                                                connect=endpoint, zenoh_config=zenoh_config),
                        verbose)
+            if study.assisted and study.state in ("training", "mining"):
+                _train_and_say(study, console)
+        if study.assisted:
+            return _said_done(study)
         return _mine_and_say(study, console)
     finally:
         if console is not None:
@@ -317,15 +437,33 @@ def _play_next(study: Study, console: _Console, game: PlayOptions, verbose: int)
     """Play the game the player started; the page and the output say how it ended."""
     from swarm_launch.launch import play
 
+    start = time.monotonic()
     try:
         summary = play(game, verbose)
     except (RuntimeError, TimeoutError, ConnectionError) as exc:
         log.warning("game %d: %s", study.k, exc)
         console.update(lambda s, why=str(exc): s.failed(why))
         return
-    clicks = console.console.clicks
-    played = console.update(lambda s: s.finish(clicks, summary))
-    print(f"{played.line(study.games)} -> {played.recording}", flush=True)
+    clicks, wall_s = console.console.clicks, time.monotonic() - start
+    played = console.update(lambda s: s.finish(clicks, summary, wall_s))
+    print(f"{played.line(study.games)} -> {played.recording}"
+          + (f" (policy {played.policy})" if study.assisted else ""), flush=True)
+
+
+def _train_and_say(study: Study, console: _Console) -> None:
+    """An assisted series: the tree of the game just played, for the next one."""
+    record, tree, note = train(study)
+    console.update(lambda s: s.trained(record, tree, note))
+    print(note, flush=True)
+
+
+def _said_done(study: Study) -> int:
+    if study.report is None:
+        print(study.last, flush=True)
+        return 1
+    print(f"rounds: {study.folder / 'rounds.json'}", flush=True)
+    print(f"report: {study.report}", flush=True)
+    return 0
 
 
 def _mine_and_say(study: Study, console: _Console) -> int:
@@ -340,7 +478,7 @@ def _mine_and_say(study: Study, console: _Console) -> int:
 
 def _study_command(args: argparse.Namespace) -> int:
     study = Study(args.player, tuple(c.strip() for c in args.configs.split(",")), args.games,
-                  args.out)
+                  args.out, assist=args.assist)
     try:
         return main(study, args.speed, args.port, args.max_sim_time, args.verbose,
                     args.connect, args.zenoh_config)
@@ -358,9 +496,13 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
         description="""
             Play a series of realtime games in the web console as PLAYER (one start button per
             game), record each to OUT/PLAYER/<config>-<k>.rrd, then mine them (mine
-            --by-operator) into OUT/PLAYER/report.md.""",
+            --by-operator) into OUT/PLAYER/report.md. With --assist, after each game the
+            player's tree is mined from all their games so far into OUT/PLAYER/round-k/ and
+            the next game runs it, each click a correction of it; the rounds' figures go to
+            OUT/PLAYER/rounds.json.""",
         examples=["clickswarm study --player alice --games 6 --out study",
-                  "clickswarm mine study/*/*.rrd --by-operator --out study"],
+                  "clickswarm mine study/*/*.rrd --by-operator --out study",
+                  "clickswarm study --player alice --games 4 --assist --out study"],
         func=_study_command)
     p.add_argument("--player", required=True, metavar="NAME",
                    help="the player's name: in every Command's issued_by and the folder name")
@@ -374,4 +516,14 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--port", type=int, default=8080, help="console port")
     p.add_argument("--max-sim-time", type=float, default=600.0, metavar="S",
                    help="end a game at this sim time, s")
+    add_assist_argument(p)
     add_join_arguments(p, "a router of its own")
+
+
+def add_assist_argument(p: argparse.ArgumentParser) -> None:
+    """``--assist [POLICY]``, study's and serve's."""
+    p.add_argument("--assist", nargs="?", const="", default=None, metavar="POLICY",
+                   help="the correction loop: from game 2 on the robots run the tree mined "
+                   "from the player's games so far, and each click corrects it (a pause of "
+                   "a robot it lets go, a release of one it holds); with POLICY (e.g. fixed, "
+                   "mined:FILE) game 1 runs POLICY too; rounds in OUT/PLAYER/rounds.json")

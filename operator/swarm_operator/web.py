@@ -13,7 +13,12 @@ A study (``swarm_launch.study``) keeps one console up across a player's games:
 ``new_game`` starts the page over with the next game's arena, ``show_study``
 puts the player's name and "game k of N" on it, and the page's start button
 calls the study's ``on_start``. Those two run on the server's event loop
-(``post`` hands them over from another thread).
+(``post`` hands them over from another thread). In an assisted study (``--assist``) the
+console marks each click as a correction of the robots' policy (``corrections``): a
+click on a robot the policy lets go is a pause, on one it holds a release (a resume),
+each with ``Command.intervention`` and ``policy_said``, what the robot's latest state
+showed the policy had decided (:func:`swarm_operator.personas.policy_said`); without,
+a click is a toggle.
 
 One server can host many consoles (``swarm_launch.serve``: one per player): a
 :class:`Room` is a console with the pages that show it and its :class:`Link` to a
@@ -63,6 +68,9 @@ log = logging.getLogger(__name__)
 UPDATE_HZ = 25.0
 ISSUED_BY = "operator:web"
 MAX_EVENTS_KEPT = 200
+# a correction's pause or release not yet in the robot's state is taken as done for up
+# to this long (sim s): a second click meanwhile undoes it instead of repeating it
+PENDING_S = 1.0
 # a link of the page to its own script or style sheet: console.js, console.css
 OWN_LINK = re.compile(r'\b(href|src)="([\w-]+\.(?:css|js))"')
 
@@ -93,8 +101,9 @@ class Console:
     """The console's view of the game and the translation of page actions to Commands."""
 
     def __init__(self, game: GameConfig, keys: bus.Keys, mined: str | None = None,
-                 issued_by: str = ISSUED_BY) -> None:
+                 issued_by: str = ISSUED_BY, corrections: bool = False) -> None:
         self.game, self.keys, self.mined, self.issued_by = game, keys, mined, issued_by
+        self.corrections = corrections  # a click corrects the policy (an assisted study)
         self.drops = DropCounter("operator web")
         self.study: dict[str, Any] | None = None  # what the page shows of a study
         self.on_start: Callable[[], str] | None = None  # the page's start button
@@ -115,6 +124,7 @@ class Console:
         self.visited: set[str] = set()
         self.over = False
         self.clicks = 0
+        self._pending: dict[str, tuple[str, float]] = {}  # robot -> (op, sent at t_s)
         self._dirty: dict[str, Any] = {}
         self._due.add("hello")
 
@@ -148,6 +158,7 @@ class Console:
             "robots": [r.id for r in self.game.robots],
             "points": [{"id": p.id, "x_m": p.x_m, "y_m": p.y_m} for p in self.game.points],
             "mined": self.mined,
+            "corrections": self.corrections,
             "study": self.study,
             # the policy keys and the help of "how to play" (console.js), from the registry
             "policies": [{"key": e.key, "name": e.name, "help": e.help}
@@ -238,6 +249,8 @@ class Console:
         if kind == "click":
             if not robot:
                 raise ValueError("click: which robot?")
+            if self.corrections:
+                return self._correction(robot, view_t_s)
             return self._cmd("toggle", robot, "", view_t_s)
         if kind == "fleet":
             op = action.op
@@ -257,10 +270,41 @@ class Console:
             return self._cmd("set_policy", robot, policy, view_t_s)
         raise ValueError(f"action {kind!r}: expected click, fleet or policy")
 
-    def _cmd(self, op: str, robot: str, policy: str,
-             view_t_s: float | None) -> tuple[str, Command]:
+    def shown_state(self, robot: str) -> RobotState | None:
+        """The robot's latest state, with a correction sent since taken as done (until
+        its state shows it, or ``PENDING_S`` has passed)."""
+        state = self.states.get(robot)
+        pending = self._pending.get(robot)
+        if state is None or pending is None:
+            return state
+        op, since = pending
+        if (state.mode == "paused") == (op == "pause") or state.t_s > since + PENDING_S:
+            del self._pending[robot]
+            return state
+        return msgspec.structs.replace(state, mode="paused", paused_by="operator") \
+            if op == "pause" else msgspec.structs.replace(state, mode="moving", paused_by="")
+
+    def _correction(self, robot: str, view_t_s: float | None) -> tuple[str, Command]:
+        """A click as a correction: pause a moving robot, release a paused one (a resume,
+        which also overrides its policy's hold); a robot neither (done, idle, lost, or
+        not seen yet) gets a toggle, no correction."""
+        from swarm_operator.personas import policy_said
+
+        state = self.shown_state(robot)
+        if state is None or state.mode not in ("moving", "paused"):
+            return self._cmd("toggle", robot, "", view_t_s)
+        op = "pause" if state.mode == "moving" else "resume"
+        said = policy_said(state)
+        self._pending[robot] = (op, state.t_s)
+        # as the scripted players' (personas.ScriptedPlayer): against what the policy said
+        return self._cmd(op, robot, "", view_t_s, said,
+                         (op, said) in (("pause", "go"), ("resume", "pause")))
+
+    def _cmd(self, op: str, robot: str, policy: str, view_t_s: float | None,
+             policy_said: str = "", intervention: bool = False) -> tuple[str, Command]:
         cmd = Command(op=op, issued_by=self.issued_by, t_s=self.world_t_s(),  # type: ignore[arg-type]
-                      robot=robot, policy=policy, view_t_s=view_t_s)
+                      robot=robot, policy=policy, view_t_s=view_t_s,
+                      intervention=intervention, policy_said=policy_said)  # type: ignore[arg-type]
         if robot and op != "set_policy" and self.tick is not None:
             self.clicks += 1
         return (self.keys.robot(robot, "cmd") if robot else self.keys.fleet_cmd), cmd

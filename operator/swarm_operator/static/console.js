@@ -86,16 +86,47 @@
     document.getElementById("study").hidden = !s;
     if (!s) return;
     document.getElementById("player").textContent = `player ${s.player}`;
-    document.getElementById("gameno").textContent =
+    // between games the page still shows the last one (the header names its config):
+    // the game the study waits to start is the next one
+    const next = game.over && ["ready", "queued", "starting"].includes(s.state);
+    document.getElementById("gameno").textContent = (next ? "next: " : "") +
       `game ${s.game} of ${s.games}` + (s.config ? ` (config ${s.config})` : "");
     const text = { ready: "Press start when you are ready.", starting: "starting the game…",
                    queued: `waiting for a free game: place ${s.place} in the queue`,
                    playing: "playing", mining: "mining your games…",
+                   training: "training your tree on your games so far…",
                    done: s.report ? `done; report: ${s.report}` : "done" }[s.state] || s.state;
     document.getElementById("studytext").textContent = (s.last ? `${s.last}. ` : "") + text;
     const start = document.getElementById("start");
     start.hidden = s.state !== "ready";
     start.textContent = `Start game ${s.game} of ${s.games}`;
+    showAssist(s);
+  }
+
+  // an assisted study: which policy (which round's tree) the robots run, and the rounds
+  function showAssist(s) {
+    const box = document.getElementById("assist");
+    box.hidden = !s.assist;
+    if (!s.assist) return;
+    document.getElementById("assisttext").textContent = s.assist.text;
+    const rounds = s.rounds || [];
+    const table = document.getElementById("rounds");
+    table.hidden = rounds.length === 0;
+    const num = (v, digits) => (v === null || v === undefined ? "-" : v.toFixed(digits));
+    table.querySelector("tbody").replaceChildren(...rounds.map((r) => {
+      const tr = document.createElement("tr");
+      // the tree of round k as "tree k"; another policy by its name
+      const tree = /^mined:round-(\d+)\//.exec(r.policy);
+      for (const text of [r.round, tree ? `tree ${tree[1]}` : r.policy,
+                          num(r.interventions_per_min, 2),
+                          num(r.mission_time_s, 1), num(r.pause_time_s, 1), r.collisions,
+                          r.agreement_pct === null ? "-" : `${r.agreement_pct.toFixed(1)} %`]) {
+        const td = document.createElement("td");
+        td.textContent = String(text);
+        tr.append(td);
+      }
+      return tr;
+    }));
   }
 
   document.getElementById("fleet").addEventListener("click", (e) => {
@@ -144,6 +175,10 @@
                             study: msg.study });
       document.getElementById("config").textContent = `config ${msg.config}`;
       document.getElementById("log").replaceChildren();
+      document.getElementById("clickhelp").textContent = msg.corrections
+        ? "Click a robot to correct the robots' policy: a robot it lets go, to pause it; " +
+          "one it holds (or you paused), to let it go."
+        : "Click a robot to pause it; click it again to resume it.";
       showPolicies();
       showStudy();
       fit();
@@ -160,12 +195,13 @@
       game.t_s = msg.t_s;
       for (const ev of msg.events) {
         if (ev.kind !== "goal_reached") logLine(`${ev.t_s.toFixed(1)} s ${ev.kind} ${ev.robots.join(" ")}`);
-        if (ev.kind === "game_end") game.over = true;
+        if (ev.kind === "game_end") { game.over = true; showStudy(); }
       }
     } else if (msg.type === "sent") {
       const c = msg.command;
       game.sent.push(msg);
-      logLine(`${c.t_s.toFixed(1)} s you: ${c.op} ${c.robot || "all"} ${c.policy}`);
+      const why = c.intervention ? ` (a correction: the policy said ${c.policy_said})` : "";
+      logLine(`${c.t_s.toFixed(1)} s you: ${c.op} ${c.robot || "all"} ${c.policy}${why}`);
       notice("");
     } else if (msg.type === "notice") {
       notice(msg.text);
