@@ -4,13 +4,17 @@ A realtime game of configuration A runs as separate processes (the world and
 one agent per robot, no policy, as ``clickswarm play --mode realtime`` starts
 them); the console joins it; the test watches the bus: the Commands the page
 sends and the RobotStates the agents answer with, and what the page draws.
-With CLICKSWARM_UPDATE_DOCS=1 it also takes the guide's picture (docs/console.png),
-after letting the team spread out for it.
+With CLICKSWARM_UPDATE_DOCS=1 it also takes the guide's pictures: docs/console.png
+(the world waits for the console, so the page has every robot's path; r2 is clicked
+once it is clear of r1, so the paused r2 is not in r1's way; the team spreads out
+before the shot; a game with a collision is no picture), and docs/whole_game.png (a
+whole game of configuration A played in the console, collision-free).
 """
 
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 import threading
@@ -75,12 +79,17 @@ class Observer:
         return state.mode if state is not None else ""
 
 
+PICTURES = bool(os.environ.get("CLICKSWARM_UPDATE_DOCS"))  # take the guide's pictures
+
+
 def test_console_in_chromium(router: str, tmp_path: Path) -> None:
     sync_playwright = pytest.importorskip("playwright.sync_api").sync_playwright
     connect = ["--connect", router, "--session", SESSION]
     port = free_port()
+    # the picture: the world waits for the console, which so hears every robot's first path
+    wait = ["--wait-for", "operator:web"] if PICTURES else []
     procs = [clickswarm("world", "--config", "A", "--mode", "realtime", "--max-sim-time",
-                        "120", *connect)]
+                        "120", *wait, *connect)]
     procs += [clickswarm("agent", "--id", r, "--config", "A", "--policy", "none", *connect)
               for r in ROBOTS]
     procs.append(clickswarm("operator", "--port", str(port), "--config", "A", *connect))
@@ -108,6 +117,8 @@ def test_console_in_chromium(router: str, tmp_path: Path) -> None:
 
 
 def _play(page, seen: Observer) -> None:
+    if PICTURES:  # r2 paused where it starts stands in r1's way: a collision in the picture
+        page.wait_for_function(f"({APART})('r1', 'r2', 0.45)", timeout=10_000)
     xy = page.evaluate("clickswarm.robotClientXY('r2')")
     page.mouse.click(xy["x"], xy["y"])
     toggle = seen.wait_for(lambda: [c for k, c in seen.commands
@@ -144,7 +155,7 @@ def _play(page, seen: Observer) -> None:
     assert resume, "space with every robot paused did not resume all"
     page.wait_for_function(
         "Object.values(clickswarm.game.states).every(s => s.mode === 'moving')", timeout=5000)
-    picture = bool(os.environ.get("CLICKSWARM_UPDATE_DOCS"))
+    picture = PICTURES
     if picture:
         page.wait_for_timeout(4000)  # let the team spread out for the guide's picture
     page.mouse.click(*_at(page, "r2"))  # and pause r2 again
@@ -154,8 +165,17 @@ def _play(page, seen: Observer) -> None:
     assert sorted(page.evaluate(PANEL)) == list(ROBOTS), "a robot missing from the table"
     if picture:
         page.wait_for_timeout(300)  # the others a few frames on
-        (ROOT / "docs").mkdir(exist_ok=True)
-        page.screenshot(path=str(ROOT / "docs" / "console.png"))
+        _shoot(page, "console.png")
+
+
+def _shoot(page, name: str) -> None:
+    """The guide's picture docs/NAME of the whole page (the log below the fold too); a
+    game with a collision is no picture for the guide."""
+    collisions = page.evaluate("clickswarm.game.collisions")
+    assert collisions == 0, f"{collisions} collisions: no picture for the guide; run again"
+    assert page.inner_text("#totals").startswith("collisions: 0"), page.inner_text("#totals")
+    (ROOT / "docs").mkdir(exist_ok=True)
+    page.screenshot(path=str(ROOT / "docs" / name), full_page=True)
 
 
 # the canvas shows a robot (paused, so standing still) where the page has it: its colour
@@ -175,6 +195,11 @@ DRAWN = """([robot, colour]) => {
   return at(px - Math.cos(p.yaw_rad) * r / 2, py + Math.sin(p.yaw_rad) * r / 2) === colour
       && at(px + r + 5, py) === "#ff8c00";
 }"""
+# two robots at least this far apart, as the page has them
+APART = """(a, b, m) => {
+  const p = clickswarm.game.poses[a], q = clickswarm.game.poses[b];
+  return !!p && !!q && Math.hypot(p.x_m - q.x_m, p.y_m - q.y_m) >= m;
+}"""
 PALETTE = ["#d62728", "#1f77b4", "#2ca02c"]  # console.js's COLOURS, r1 r2 r3 of config A
 # the robots table beside the arena: each robot's mode, as the page shows it
 PANEL = """() => Object.fromEntries(Array.from(document.querySelectorAll("#robots tbody tr"))
@@ -184,6 +209,55 @@ PANEL = """() => Object.fromEntries(Array.from(document.querySelectorAll("#robot
 def _at(page, robot: str) -> tuple[float, float]:
     xy = page.evaluate(f"clickswarm.robotClientXY('{robot}')")
     return xy["x"], xy["y"]
+
+
+def test_a_whole_game_of_a_played_in_the_console() -> None:
+    """``play --config A --operator web``: a page clicks r1 (pause, resume) once it is
+    clear of the others, and watches the game to its end: the page's last view agrees
+    with play's summary (every point visited, its collisions), every robot is done, and
+    the page says game over. The guide's docs/whole_game.png is this page."""
+    from playwright.sync_api import sync_playwright
+
+    port = free_port()
+    proc = subprocess.Popen([sys.executable, "-m", "clickswarm", "play", "--config", "A",
+                             "--operator", "web", "--port", str(port), "--speed", "4"],
+                            env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        with sync_playwright() as p:
+            browser = launch_chromium(p)
+            try:
+                wait_for(lambda: _serves(port), 60.0, "the console")
+                page = browser.new_page(viewport={"width": 1400, "height": 820})
+                page.goto(f"http://127.0.0.1:{port}/")
+                page.wait_for_function("window.clickswarm && window.clickswarm.ready() && "
+                                       "Object.keys(clickswarm.game.states).length === 3",
+                                       timeout=20_000)
+                page.wait_for_function(f"({APART})('r1', 'r2', 0.45) && "
+                                       f"({APART})('r1', 'r3', 0.45)", timeout=20_000)
+                page.mouse.click(*_at(page, "r1"))
+                page.wait_for_function("clickswarm.game.states.r1.mode === 'paused'",
+                                       timeout=5000)
+                page.mouse.click(*_at(page, "r1"))
+                page.wait_for_function("clickswarm.game.states.r1.mode !== 'paused'",
+                                       timeout=5000)
+                out, err = proc.communicate(timeout=120)
+                assert proc.returncode == 0, err
+                summary = re.search(r"^game A seed 0 \(realtime\): mission complete .*; "
+                                    r"collisions (\d+);", out, re.M)
+                assert summary, out
+                page.wait_for_function("document.getElementById('notice').textContent === "
+                                       "'game over'", timeout=10_000)
+                assert page.inner_text("#totals") == \
+                    f"collisions: {summary.group(1)} · points visited: 8/8"
+                assert set(page.evaluate(PANEL).values()) == {"done"}
+                log = page.inner_text("#log")
+                assert "you: toggle r1" in log and "mission_complete" in log, log
+                if PICTURES:
+                    _shoot(page, "whole_game.png")
+            finally:
+                browser.close()
+    finally:
+        stop_process(proc)
 
 
 def test_two_console_games_in_a_row_on_one_port():

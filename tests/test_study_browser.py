@@ -102,7 +102,11 @@ def test_a_players_two_game_study(tmp_path: Path) -> None:
                     banner = page.inner_text("#study")
                     assert f"player {PLAYER}" in banner and f"game {k} of 2" in banner, banner
                     if k == 2 and os.environ.get("CLICKSWARM_UPDATE_DOCS"):  # the guide's
-                        page.screenshot(path=str(ROOT / "docs" / "study.png"))
+                        # picture, of a clean game 1 (a collision is no picture for it)
+                        assert "0 collisions" in banner, banner
+                        assert page.inner_text("#totals").startswith("collisions: 0")
+                        assert f"next: game 2 of 2 (config {config})" in banner, banner
+                        page.screenshot(path=str(ROOT / "docs" / "study.png"), full_page=True)
                     page.click("#start")
                     made.append(play_one_game(page, config))
                     line = said.wait_for(rf"^game {k} of 2 \({config}\): .* (\d+) clicks -> ")

@@ -56,7 +56,11 @@ def wait_drawn(page, timeout_s: float = 120.0) -> tuple[bytes, int]:
 @needs_chromium
 def test_play_viewer_web_serves_the_game_to_a_browser(tmp_path: Path) -> None:
     sync_playwright = pytest.importorskip("playwright.sync_api").sync_playwright
-    proc = clickswarm("play", "--config", "intersect", "--policy", "fixed", "--viewer", "web",
+    picture = bool(os.environ.get("CLICKSWARM_UPDATE_DOCS"))  # the guide's picture
+    # the guide's command (docs/recording.md) plays config A, three robots; intersect's
+    # two are a shorter game for ordinary runs
+    config = "A" if picture else "intersect"
+    proc = clickswarm("play", "--config", config, "--policy", "fixed", "--viewer", "web",
                       stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         err = Lines(proc.stderr)
@@ -71,18 +75,25 @@ def test_play_viewer_web_serves_the_game_to_a_browser(tmp_path: Path) -> None:
                 page.goto(url)
                 page.wait_for_selector("canvas", timeout=30_000)
                 png, walls = wait_drawn(page)
+                if picture and walls >= WALL_PIXELS:  # the rest of the game in, the log at
+                    page.wait_for_timeout(8000)       # its end, for the guide's picture
+                    png = page.screenshot()
+                    walls = wall_pixels(png)
             finally:
                 browser.close()
         assert exit_status_on(proc, signal.SIGTERM, 15, err) == 0
         assert proc.stdout is not None
-        assert "game intersect seed 0 (lockstep): mission complete" in proc.stdout.read()
+        out = proc.stdout.read()
+        assert f"game {config} seed 0 (lockstep): mission complete" in out, out
+        if picture:
+            assert "; collisions 0;" in out, f"a collision: no picture for the guide\n{out}"
     finally:
         stop_process(proc)
     assert walls >= WALL_PIXELS, f"the viewer did not draw the arena ({walls} wall pixels)"
     assert not pid_alive(pid), "the rerun web viewer outlived play"
     shot = tmp_path / "web_viewer.png"
     shot.write_bytes(png)
-    if os.environ.get("CLICKSWARM_UPDATE_DOCS"):  # the guide's picture
+    if picture:
         shutil.copyfile(shot, ROOT / "docs" / "web_viewer.png")
 
 
