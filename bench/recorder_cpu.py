@@ -1,19 +1,22 @@
-"""Recorder CPU per message, offline: one lockstep game's bus stream fed to ``Recorder``.
+"""Recorder CPU per message, offline: one lockstep game's bus stream fed to the recorder.
 
 Plays one lockstep game (default A, seed 1, policy none) recorded, reads back the
 bus stream it holds (payloads and liveliness changes, in arrival order), then
-feeds that stream to :class:`swarm.recording.recorder.Recorder` in a child process,
-as the recorder's loop would: ``handle`` for each sample, ``write`` and a flush of the
-file once ``FLUSH_SIM_S`` of sim time went by, robot visuals once every
-``VISUALS_FILE_S`` of wall time (recording to the file alone; a tree without it:
-``VISUALS_S``) at ``--speed`` times real time. No bus, no other process: only the
-recorder's own work. Prints, per run (the median of
-``--repeats`` games):
+feeds that stream to the recorder of a tree in a child process, as the recorder's
+loop would for a file-only recording, at ``--speed`` times real time: a tree with a
+journal (``JournalTaker``) takes each sample into it, writes it once ``FLUSH_SIM_S``
+of sim time went by, and builds the .rrd from it after the game; an older one hands
+each sample to :class:`swarm.recording.recorder.Recorder` (``handle``), writes and
+flushes the file once ``FLUSH_SIM_S`` went by, robot visuals once every
+``VISUALS_FILE_S`` of wall time (``VISUALS_S`` in a tree without it). No bus, no other
+process: only the recorder's own work. Prints, per run (the median of ``--repeats``
+games):
 
-- handle: main-thread CPU in ``handle`` per message;
-- flush: main-thread CPU in ``write`` + the file flush per flush;
+- handle: main-thread CPU per message as it comes;
+- flush: main-thread CPU per write (and flush of the file) during the game;
+- after the game: main-thread CPU building the .rrd from the journal, per game;
 - process: CPU of the whole process (rerun's encoder and writer threads too) per
-  message, flushes included.
+  message, writes and the building after the game included.
 
 ``--baseline-path DIR`` runs the same stream through the recorder of another
 tree (e.g. ``git archive 534b77e | tar -x -C /tmp/base``; a tree from before
@@ -39,7 +42,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parents[1]
 SESSION = "bench"
-FIGURES = ("handle_us", "flush_ms", "process_us")
+FIGURES = ("handle_us", "flush_ms", "after_ms", "process_us")
 
 
 def record_stream(config: str, out: Path) -> list[tuple[str, str, str]]:
@@ -76,34 +79,51 @@ def run_worker(stream: Path, config: str, repeats: int, speed: float, out: Path)
     game = arena.load_game(config)
     keys = bus.Keys(SESSION)
     visuals_s = getattr(recorder, "VISUALS_FILE_S", recorder.VISUALS_S)  # no live viewer
+    journal = hasattr(recorder, "JournalTaker")  # a file-only game into a journal first
     runs = []
     for _ in range(repeats):
         rec = open_stream(str(out), None, game.arena)
         r = recorder.Recorder(rec, keys, game)
+        if journal:
+            from swarm.recording.journal import JournalWriter, journal_of
+
+            sink = recorder.JournalTaker(JournalWriter(journal_of(out), SESSION, config), keys)
+        else:
+            sink = r
         # the first visuals once visuals_s went by, as in the loop
         flush_s, flushes, next_visuals = 0.0, 0, visuals_s * speed
         cpu0, main0 = time.process_time(), time.thread_time()
         for item in items:
-            r.handle(*item)
-            if r.t_s - r.flushed_t_s >= recorder.FLUSH_SIM_S:
+            sink.handle(*item)
+            if sink.t_s - sink.flushed_t_s >= recorder.FLUSH_SIM_S:
                 t0 = time.thread_time()
-                visuals = r.t_s >= next_visuals
+                visuals = sink.t_s >= next_visuals
                 if visuals:
-                    next_visuals = r.t_s + visuals_s * speed
-                r.write(visuals)
-                rec.flush(timeout_sec=5.0)
+                    next_visuals = sink.t_s + visuals_s * speed
+                sink.write(visuals)
+                if not journal:
+                    rec.flush(timeout_sec=5.0)
                 flush_s += time.thread_time() - t0
                 flushes += 1
         t0 = time.thread_time()
-        r.flush()
-        flush_s += time.thread_time() - t0
+        if journal:  # the game is over: the recording built from the journal
+            sink.journal.close()
+            flush_s += time.thread_time() - t0
+            t0 = time.thread_time()
+            recorder.fill(r, journal_of(out))
+            after_s = time.thread_time() - t0
+        else:
+            r.flush()
+            flush_s += time.thread_time() - t0
+            after_s = 0.0
         main_s, cpu_s = time.thread_time() - main0, time.process_time() - cpu0
         rec.disconnect()
         n = len(items)
-        runs.append({"handle_us": 1e6 * (main_s - flush_s) / n,
+        runs.append({"handle_us": 1e6 * (main_s - flush_s - after_s) / n,
                      "flush_ms": 1e3 * flush_s / (flushes + 1),
+                     "after_ms": 1e3 * after_s,
                      "process_us": 1e6 * cpu_s / n, "flushes": flushes + 1})
-    return {k: statistics.median(r[k] for r in runs) for k in (*FIGURES, "flushes")}
+    return {k: statistics.median(r.get(k, 0.0) for r in runs) for k in (*FIGURES, "flushes")}
 
 
 def run_tree(tree: Path, stream: Path, args: argparse.Namespace, out: Path) -> dict:
@@ -166,11 +186,11 @@ def main() -> int:
     print(f"{'':<24}" + "".join(f"{n:>12}" for n in names)
           + (f"{'this/baseline':>15}" if len(names) == 2 else ""))
     labels = {"handle_us": "handle us/msg", "flush_ms": "write+flush ms/flush",
-              "process_us": "process CPU us/msg"}
+              "after_ms": "after the game ms", "process_us": "process CPU us/msg"}
     for fig in FIGURES:
         vals = [statistics.median(r[fig] for r in results[n]) for n in names]
         line = f"{labels[fig]:<24}" + "".join(f"{v:>12.3f}" for v in vals)
-        if len(vals) == 2:
+        if len(vals) == 2 and vals[0]:
             line += f"{vals[1] / vals[0]:>15.2f}"
         print(line)
     return 0

@@ -17,6 +17,7 @@ class Keys:
     def __init__(self, session: str = "default") -> None:
         if not session or any(c in session for c in "/*$#?"):
             raise ValueError(f"session name {session!r}: expected a plain word")
+        self.session = session
         self.prefix = f"clickswarm/{session}"
 
     def __call__(self, suffix: str) -> str:

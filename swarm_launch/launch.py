@@ -91,6 +91,7 @@ def _child(argv: list[str], last_line: str | None = None, stdout: bool = True) -
 
 ERROR_PREFIX = re.compile(r"^clickswarm [\w-]+: error: ")
 VIEWERS = ("spawn", "web")  # --viewer's words; any other is a viewer's URL
+RECORDER_FINISH_S = 120.0  # a recorder's time to build its file once the game is over
 
 
 @dataclass
@@ -130,7 +131,8 @@ class Children:
 
     def stop(self, timeout_s: float = 3.0) -> None:
         """Agents first (a ROS 2 agent stops its robot as it exits), then the other
-        processes, the router last."""
+        processes, the router last. A recorder is given ``RECORDER_FINISH_S``: it builds
+        the recording from its journal once the game is over."""
         agents = [p for p in self.procs if p[0] == "agent"]
         routers = [p for p in self.procs if p[0] == "router"]
         others = [p for p in self.procs if p[0] not in ("agent", "router")]
@@ -138,9 +140,10 @@ class Children:
             for _, _, proc in group:
                 if proc.is_alive():
                     proc.terminate()
-            deadline = time.monotonic() + timeout_s
-            for _, _, proc in group:
-                proc.join(max(0.0, deadline - time.monotonic()))
+            start = time.monotonic()
+            for role, _, proc in group:
+                wait_s = RECORDER_FINISH_S if role == "recorder" else timeout_s
+                proc.join(max(0.0, start + wait_s - time.monotonic()))
                 if proc.is_alive():
                     proc.kill()
                     proc.join(1.0)

@@ -15,7 +15,8 @@ from conftest import clickswarm, stop_process
 from swarm import bus
 from swarm import messages as m
 from swarm.localhost import wait_for
-from swarm.recording import reader
+from swarm.recording import reader, recorder
+from swarm.recording.journal import JournalWriter, journal_of
 from swarm.recording.recorder import NICE
 
 SESSION = "rectest"
@@ -184,24 +185,26 @@ def test_bad_files_are_value_errors(tmp_path: Path, content: bytes | None) -> No
         list(reader.read_messages(path))
 
 
-def test_truncated_tail_reads_complete_frames(router: str, tmp_path: Path) -> None:
+def tick_journal(out: Path, ticks: int) -> list[m.Tick]:
+    """A journal as a file-only recorder leaves it: ``ticks`` ticks, then game_end."""
+    keys = bus.Keys(SESSION)
+    journal = JournalWriter(journal_of(out), SESSION, "A")
+    stream = [m.Tick(seq=k, t_s=round(k * 0.1, 6), dt_s=0.1, mode="lockstep")
+              for k in range(1, ticks + 1)]
+    for tick in stream:
+        journal.add("data", keys.clock, m.encode(tick))
+    journal.add("data", keys.event, m.encode(m.Event(kind="game_end", t_s=30.0)))
+    journal.close()
+    return stream
+
+
+def test_truncated_tail_reads_complete_frames(tmp_path: Path, monkeypatch) -> None:
     """A file cut in the middle of a frame (a crash mid-write) reads up to the cut."""
     out = tmp_path / "game.rrd"
-    keys = bus.Keys(SESSION)
-    proc = start_recorder(router, out)
-    try:
-        with bus.open_session(bus.BusOptions(connect=(router,), session=SESSION)) as session:
-            wait_alive(session, keys, "recorder")
-            pubs = bus.Publishers(session)
-            for k in range(1, 301):
-                pubs.put(keys.clock, m.encode(m.Tick(seq=k, t_s=k * 0.1, dt_s=0.1,
-                                                     mode="lockstep")))
-                if k % 50 == 0:
-                    time.sleep(0.1)  # several flushes, so several frames
-            pubs.put(keys.event, m.encode(m.Event(kind="game_end", t_s=30.0)))
-            assert proc.wait(timeout=20) == 0
-    finally:
-        stop_process(proc)
+    tick_journal(out, 300)
+    monkeypatch.setattr(recorder, "BUILD_ROWS", 50)  # several writes, so several frames
+    recorder.finish(out)
+    assert not journal_of(out).exists()
     whole = [msg for _, msg in reader.read_messages(out)]
     assert len(whole) == 301
     data = out.read_bytes()
@@ -210,6 +213,34 @@ def test_truncated_tail_reads_complete_frames(router: str, tmp_path: Path) -> No
     part = [msg for _, msg in reader.read_messages(cut)]
     assert 0 < len(part) < len(whole)
     assert part == whole[:len(part)]
+
+
+def test_a_journal_left_behind_is_read_and_finished(tmp_path: Path) -> None:
+    """A recorder stopped before it built its file leaves the journal: the reader reads it
+    (a frame cut short ends it), inspect says so, replay builds the file from it."""
+    out = tmp_path / "game.rrd"
+    stream = tick_journal(out, 40)
+    journal = journal_of(out)
+    data = journal.read_bytes()
+    journal.write_bytes(data[:-7])  # the game_end frame cut short: a kill mid-write
+    assert [msg for _, msg in reader.read_messages(out)] == stream
+    run = [sys.executable, "-m", "clickswarm"]
+    inspect = subprocess.run([*run, "inspect", str(out)], capture_output=True, text=True,
+                             timeout=60)
+    assert inspect.returncode == 0, inspect.stderr
+    assert "sim duration: 4.00 s over 40 ticks" in inspect.stdout
+    assert f"recording {out}: not finished" in inspect.stderr
+    assert f"journal {journal}: cut after byte" in inspect.stderr
+    replay = subprocess.run([*run, "replay", str(out), "--dry-run"], capture_output=True,
+                            text=True, timeout=120)
+    assert replay.returncode == 0, replay.stderr
+    assert "was not finished; building it from its journal" in replay.stderr
+    assert not journal.exists() and out.is_file()
+    assert [msg for _, msg in reader.read_messages(out)] == stream
+    journal.write_bytes(b"CSJ1 not a header")
+    with pytest.raises(ValueError, match=r"^journal .*game\.rrd\.journal: not a clickswarm "
+                                         r"journal$"):
+        reader.read_messages(out)
 
 
 def test_cli_errors_and_replay_command(tmp_path: Path) -> None:

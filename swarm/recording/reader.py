@@ -8,9 +8,13 @@ with its key (``alive/<role>/<id>``) on ``bus/alive``. This
 module reads them with rerun's own reader (``rerun.chunk.RrdReader``, rerun 0.41)
 and decodes them with the schema in :mod:`swarm.messages`.
 
-A recorder killed mid-write leaves a file with no footer and possibly half a
-frame at the end; the complete frames before it are read (with a warning).
-Anything else wrong with a file is a :class:`ValueError` naming the file.
+A recorder with no live viewer writes a journal during the game and the .rrd from it
+at the end (:mod:`swarm.recording.journal`); one stopped before it finished leaves the
+journal (``FILE.rrd.journal``), which is read instead, with a warning, as the recorder
+would have recorded it (malformed messages dropped). A recorder killed mid-write of
+an .rrd leaves a file with no footer and possibly half a frame at the end; the
+complete frames before it are read (with a warning). Anything else wrong with a file
+is a :class:`ValueError` naming the file.
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from swarm import bus, messages
+from swarm.recording.journal import journal_of, read_journal
 
 log = logging.getLogger(__name__)
 
@@ -96,6 +101,11 @@ def read_payloads(path: str | os.PathLike[str]) -> list[tuple[int, str, bytes]]:
 def _rows(path: str | os.PathLike[str]) -> list[_Row]:
     where = f"recording {path}"
     file = Path(path)
+    journal = journal_of(file)
+    if journal.is_file():
+        log.warning("%s: not finished (the recorder was stopped before the game's end); "
+                    "reading its journal %s", where, journal)
+        return _journal_rows(journal)
     if not file.is_file():
         raise ValueError(f"{where}: no such file")
     cut = _complete_length(file)
@@ -108,6 +118,29 @@ def _rows(path: str | os.PathLike[str]) -> list[_Row]:
         with file.open("rb") as src, part.open("wb") as dst:
             dst.write(src.read(cut))
         return _read_rows(part, where, file)
+
+
+def _journal_rows(journal: Path) -> list[_Row]:
+    """The rows a recorder would have written of the journal's samples: liveliness
+    changes, and every message that decodes (the rest dropped, as the recorder drops
+    them)."""
+    header, frames = read_journal(journal)
+    keys = bus.Keys(header["session"])
+    rows: list[_Row] = []
+    for kind, key, payload in frames:
+        rel = keys.relative(key)
+        if kind != "data":
+            rows.append(_Row(len(rows), rel, LIVELINESS, kind.rsplit(":", 1)[-1]))
+            continue
+        cls = bus.message_type(rel)
+        if cls is None:
+            continue
+        try:
+            messages.decode(cls, payload)
+        except messages.MessageError:
+            continue
+        rows.append(_Row(len(rows), rel, PAYLOAD, payload.decode()))
+    return rows
 
 
 def _complete_length(file: Path) -> int | None:

@@ -45,6 +45,7 @@ import numpy as np
 from swarm import arena as arena_mod
 from swarm import bus, commandline, messages
 from swarm import messages as m
+from swarm.recording.journal import JournalWriter, journal_of, read_journal
 from swarm.recording.reader import ALIVE_ENTITY, BUS_ENTITY, LIVELINESS, PAYLOAD
 from swarm.recording.rerun_log import (
     IDLE,
@@ -371,37 +372,124 @@ def main(options: bus.BusOptions, out: str, viewer: str | None, config: str | No
     check_output(out, viewer)
     game = arena_mod.load_game(config) if config else None
     keys = bus.Keys(options.session)
+    # the stream (seconds to load rerun and start it on a busy host) before the recorder
+    # says it is up; a file-only game's rows go to it after the game, from the journal
+    rec = open_stream(out, viewer, game.arena if game else None)
+    recorder = Recorder(rec, keys, game)
     with bus.open_session(options) as session:
         inbox = bus.Inbox(session)
         inbox.subscribe(keys.all)
         inbox.subscribe(keys("alive/**"), kind="liveliness")
-        rec = open_stream(out, viewer, game.arena if game else None)
-        recorder = Recorder(rec, keys, game)
         token = session.liveliness().declare_token(keys.alive("recorder", "recorder"))
         log.info("recording session %s to %s", options.session, out)
         status = session.declare_publisher(keys(STATUS_KEY))
-        flusher = DiskFlusher(rec, lambda s: status.put(messages.encode(s)))
         try:
-            _loop(inbox, recorder, stop, lambda: flusher.request(recorder.status()),
-                  VISUALS_S if viewer else VISUALS_FILE_S)
+            if viewer is None:
+                _journal_game(inbox, keys, FilePath(out), config, stop, status)
+            else:
+                _stream_game(inbox, recorder, stop, status)
         finally:
-            flusher.close()
             token.undeclare()
-            recorder.flush()
-            rec.disconnect()
+    if viewer is None:  # off the bus: the game is over, nobody waits for this
+        fill(recorder, journal_of(out))
+    recorder.flush()
+    rec.disconnect()
     log.info("recorded %d messages to %s (%d dropped)", recorder.recorded, out,
              recorder.drops.total)
     return 0
 
 
-def _due(recorder: Recorder, last: float) -> float:
+def _journal_game(inbox: bus.Inbox, keys: bus.Keys, out: FilePath, config: str | None,
+                  stop: threading.Event, status: Any) -> None:
+    """A file-only game: every sample into the journal, written and reported when due."""
+    taker = JournalTaker(JournalWriter(journal_of(out), keys.session, config), keys)
+    try:
+        _loop(inbox, taker, stop, lambda: status.put(messages.encode(taker.status())))
+    finally:
+        taker.journal.close()
+
+
+def _stream_game(inbox: bus.Inbox, recorder: Recorder, stop: threading.Event,
+                 status: Any) -> None:
+    """A game watched live: rows to rerun as they come, flushed on a thread of its own."""
+    flusher = DiskFlusher(recorder.rec, lambda s: status.put(messages.encode(s)))
+    try:
+        _loop(inbox, recorder, stop, lambda: flusher.request(recorder.status()), VISUALS_S)
+    finally:
+        flusher.close()
+
+
+BUILD_ROWS = 20_000  # samples a write when a recording is built from its journal
+
+
+def fill(recorder: Recorder, journal: FilePath) -> None:
+    """The journal's samples through ``recorder`` (the rows and visuals a recorder
+    watching the game would have written, in writes of ``BUILD_ROWS``), then the journal
+    deleted: the recording is whole."""
+    _, frames = read_journal(journal)
+    for n, item in enumerate(frames, 1):
+        recorder.handle(*item)
+        if n % BUILD_ROWS == 0:
+            recorder.write()
+    recorder.flush()
+    journal.unlink()
+
+
+def finish(out: FilePath) -> None:
+    """Build the recording ``out`` anew from the journal a stopped recorder left."""
+    header, _ = read_journal(journal_of(out))
+    game = arena_mod.load_game(header["config"]) if header.get("config") else None
+    rec = open_stream(str(out), None, game.arena if game else None)
+    fill(Recorder(rec, bus.Keys(header["session"]), game), journal_of(out))
+    rec.disconnect()
+
+
+class JournalTaker:
+    """A file-only game's samples into the journal as they come (:meth:`handle`), each
+    written at :meth:`write` (one plain write: no rerun in the game's path), keeping the
+    game's tick and sim time from its clock for the report."""
+
+    def __init__(self, journal: JournalWriter, keys: bus.Keys) -> None:
+        self.journal = journal
+        self.tick, self.t_s, self.flushed_t_s, self.taken = 0, 0.0, 0.0, 0
+        self._clock, self._event, self._status = keys.clock, keys.event, keys(STATUS_KEY)
+
+    def handle(self, kind: str, key: str, payload: bytes) -> bool:
+        """Take one sample; True when it was the Event ``game_end``."""
+        if key == self._status:
+            return False  # its own report
+        self.journal.add(kind, key, payload)
+        if kind != "data":
+            return False
+        self.taken += 1
+        try:  # a malformed one is dropped and counted when the recording is built
+            if key == self._clock:
+                tick = messages.decode(m.Tick, payload)
+                self.tick, self.t_s = tick.seq, tick.t_s
+            elif key == self._event:
+                return messages.decode(m.Event, payload).kind == "game_end"
+        except messages.MessageError:
+            pass
+        return False
+
+    def write(self, visuals: bool = True) -> None:
+        self.journal.flush()
+        self.flushed_t_s = self.t_s
+
+    def status(self) -> m.RecorderStatus:
+        """What is on disk: the game up to this tick, ``taken`` messages (their checks,
+        and what they drop, come when the recording is built)."""
+        return m.RecorderStatus(seq=self.tick, t_s=self.t_s, messages=self.taken, dropped=0)
+
+
+def _due(recorder: Recorder | JournalTaker, last: float) -> float:
     """When (monotonic time) the next write is due, the last one at ``last``: ``FLUSH_S``
     after it once ``FLUSH_SIM_S`` of sim time went by unwritten, else ``FLUSH_MAX_S``."""
     behind = recorder.t_s - recorder.flushed_t_s >= FLUSH_SIM_S
     return last + (FLUSH_S if behind else FLUSH_MAX_S)
 
 
-def _loop(inbox: bus.Inbox, recorder: Recorder, stop: threading.Event,
+def _loop(inbox: bus.Inbox, recorder: Recorder | JournalTaker, stop: threading.Event,
           report: Callable[[], None], visuals_s: float = VISUALS_S) -> None:
     """Take in samples, write (visuals at most every ``visuals_s``) and ``report`` when
     :func:`_due`, until ``stop`` or the game's end."""

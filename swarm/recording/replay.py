@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import subprocess
+import sys
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -95,7 +96,13 @@ def _inspect(args: argparse.Namespace) -> int:
 def _replay(args: argparse.Namespace) -> int:
     from swarm import webviewer
     from swarm.localhost import free_port
+    from swarm.recording.journal import journal_of
+    from swarm.recording.recorder import finish
 
+    if journal_of(args.file).is_file():  # the recorder was stopped before it finished
+        print(f"clickswarm replay: {args.file} was not finished; building it from its "
+              f"journal", file=sys.stderr, flush=True)
+        finish(Path(args.file))
     if not Path(args.file).is_file():
         raise ValueError(f"recording {args.file}: no such file")
     if args.web:  # rerun's web viewer on the recording until Ctrl-C; the page's URL printed
