@@ -2,13 +2,18 @@
 same robot gets the same points in the same order, for A, C and D, grown teams and
 generated games, as the golden taken with the code before; the agents' Bidder bids as
 :func:`swarm.auction.best_bid` does, the planner's lower bounds are lower bounds, and the
-auctioneer that keeps the bids that cannot change awards what asking everyone does."""
+auctioneer that keeps the bids that cannot change awards what asking everyone does. And the
+planner's shortcuts find what it found without them: A*'s heuristic read off a table is the
+one it worked out at each step, its arrays kept a thread are a thread's, and the waypoints'
+coarse look at a line misses no line of sight."""
 
 from __future__ import annotations
 
 import importlib.util
 import json
 import math
+import sys
+from concurrent.futures import ThreadPoolExecutor
 from functools import cache
 from pathlib import Path
 
@@ -20,7 +25,16 @@ from swarm.arena import GameConfig, InterestPoint, load_game
 from swarm.auction import Auctioneer, Bidder, best_bid, winner
 from swarm.makegame import make_game, parse_rooms
 from swarm.messages import Announce, Award, Point
-from swarm.planner import NoPath, lower_bounds, plan
+from swarm.planner import (
+    SQRT2,
+    NoPath,
+    _farthest_in_sight,
+    _scratch,
+    astar,
+    line_of_sight,
+    lower_bounds,
+    plan,
+)
 
 BENCH = Path(__file__).resolve().parents[1] / "bench" / "auction_speed.py"
 CASES = json.loads((GOLDEN / "allocations.json").read_text())["cases"]
@@ -149,3 +163,55 @@ def test_kept_bids_award_what_asking_every_robot_awards(seed: int) -> None:
         left.remove(p)
     assert awards == reference
     assert len({a.robot for a in awards}) > 3
+
+
+def test_a_stars_heuristic_is_the_octile_distance_it_worked_out_at_each_step() -> None:
+    """The same floats as ``dx + (SQRT2 - 1) * dy`` (dx >= dy) in Python: the heap's order,
+    and so the path, stays the one of the golden allocations."""
+    grid = make_game("made", 4, 2, 2, 2, 1).grid
+    height = grid.free.shape[0] + 2
+    width = len(grid.padded) // height
+    for goal in [(0, 0), (grid.free.shape[1] - 1, grid.free.shape[0] - 1), (17, 5), (3, 40)]:
+        h, parent = _scratch(grid.padded, height, goal)
+        want = []
+        for i in range(width):
+            for j in range(height):
+                dx, dy = abs(i - goal[0] - 1), abs(j - goal[1] - 1)
+                want.append(dx + (SQRT2 - 1.0) * dy if dx > dy else dy + (SQRT2 - 1.0) * dx)
+        assert h.tolist() == want
+        assert set(parent) == {-1}
+
+
+def test_a_star_on_many_threads_at_once_finds_what_it_finds_alone() -> None:
+    """Each thread has its own heuristic and parents (agents may be threads of one
+    process); the threads switched as often as can be."""
+    grid = make_game("made", 6, 3, 2, 2, 2).grid
+    rng = np.random.default_rng(6)
+    free = np.argwhere(grid.free)
+    pairs = [tuple((int(i), int(j)) for j, i in free[rng.integers(len(free), size=2)])
+             for _ in range(8)]
+    alone = [astar(grid, a, b) for a, b in pairs]
+    switch = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        with ThreadPoolExecutor(4) as pool:
+            together = list(pool.map(lambda ab: astar(grid, *ab), pairs * 3))
+    finally:
+        sys.setswitchinterval(switch)
+    assert together == alone * 3
+
+
+def test_the_farthest_point_in_sight_is_the_last_line_of_sight_finds() -> None:
+    """Trying every later point with :func:`line_of_sight`, from the last: what the
+    waypoints' search finds with a coarse look at each chunk first."""
+    game = make_game("made", 6, 3, 3, 2, 5)
+    grid = game.grid
+    rng = np.random.default_rng(8)
+    free = np.argwhere(grid.free)
+    for n in range(12):
+        cells = free[rng.integers(len(free), size=int(rng.integers(3, 70)))]
+        points = [grid.centre(int(i), int(j)) for j, i in cells]
+        for k in rng.choice(len(points) - 1, size=min(6, len(points) - 1), replace=False):
+            want = next((f for f in range(len(points) - 1, k + 1, -1)
+                         if line_of_sight(grid, points[k], points[f])), k + 1)
+            assert _farthest_in_sight(grid, points, int(k)) == want, (n, k)
