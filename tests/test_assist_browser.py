@@ -21,9 +21,16 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import Lines, clickswarm, free_port, launch_chromium, needs_chromium, pid_alive
-from conftest import stop_process as stop
-from test_study_browser import APART_M, HOLD_MAX_S, NEAR_M, SNAPSHOT, click, closest_pair
+from conftest import free_port, needs_chromium, pid_alive
+from test_study_browser import (
+    APART_M,
+    HOLD_MAX_S,
+    NEAR_M,
+    SNAPSHOT,
+    click,
+    closest_pair,
+    study_in_chromium,
+)
 
 from miner.mine import load_game
 from swarm import bus
@@ -193,51 +200,31 @@ def commands_of(path: Path) -> list[Command]:
 @needs_chromium
 def test_a_two_game_assisted_series_runs_the_first_games_tree_and_records_corrections(
         tmp_path: Path) -> None:
-    sync_playwright = pytest.importorskip("playwright.sync_api").sync_playwright
     out = tmp_path / "study"
     folder = out / PLAYER
     tree = folder / "round-1" / "policy.json"
-    proc = clickswarm("study", "--player", PLAYER, "--games", "2", "--configs",
-                      ",".join(CONFIGS), "--speed", "4", "--max-sim-time", "40", "--port",
-                      str(free_port()), "--out", str(out), "--assist", stdout=subprocess.PIPE,
-                      stderr=subprocess.PIPE, text=True)
-    err = Lines(proc.stderr)
-    try:
-        said = Lines(proc.stdout)
-        url = said.wait_for(r"open (http://127\.0\.0\.1:\d+/)").group(1)
-        with sync_playwright() as p:
-            browser = launch_chromium(p)
-            try:
-                page = browser.new_page(viewport={"width": 1400, "height": 820})
-                page.goto(url)
-                page.wait_for_function("clickswarm.study() && clickswarm.study().state === "
-                                       "'ready'", timeout=60_000)
-                assert "free play" in page.inner_text("#assist")
-                page.click("#start")
-                free_clicks = play_free(page, CONFIGS[0])
-                said.wait_for(r"^game 1 of 2 \(intersect\): .* -> \S+ \(policy none\)$")
-                said.wait_for(r"^round 1: none: \d+ interventions", timeout=60)
-                page.wait_for_function("clickswarm.study().game === 2 && "
-                                       "clickswarm.study().state === 'ready'", timeout=30_000)
-                banner = page.inner_text("#study")
-                assert "tree of round 1" in banner and "round-1/policy.json" in banner, banner
-                before = page.evaluate("clickswarm.game.sent.length")  # game 1's
-                page.click("#start")
-                robot = correct_one_game(page, CONFIGS[1])
-                policies = page.evaluate("Object.values(clickswarm.game.states)"
-                                         ".map(s => s.policy)")
-                corrections = page.evaluate(
-                    "(n) => clickswarm.game.sent.slice(n).map(m => m.command)"
-                    ".filter(c => c.intervention)", before)
-                said.wait_for(rf"^game 2 of 2 \(close\): .* -> \S+ \(policy mined:{tree}\)$")
-                report = Path(said.wait_for(r"^report: (\S+)$", timeout=60).group(1))
-                page.wait_for_function("clickswarm.study().state === 'done'", timeout=10_000)
-                rows = page.locator("#rounds tbody tr").all_inner_texts()
-            finally:
-                browser.close()
-        assert proc.wait(30) == 0
-    finally:
-        stop(proc)
+    with study_in_chromium(out, 4, "--assist") as (said, err, page):
+        assert "free play" in page.inner_text("#assist")
+        page.click("#start")
+        free_clicks = play_free(page, CONFIGS[0])
+        said.wait_for(r"^game 1 of 2 \(intersect\): .* -> \S+ \(policy none\)$")
+        said.wait_for(r"^round 1: none: \d+ interventions", timeout=60)
+        page.wait_for_function("clickswarm.study().game === 2 && "
+                               "clickswarm.study().state === 'ready'", timeout=30_000)
+        banner = page.inner_text("#study")
+        assert "tree of round 1" in banner and "round-1/policy.json" in banner, banner
+        before = page.evaluate("clickswarm.game.sent.length")  # game 1's
+        page.click("#start")
+        robot = correct_one_game(page, CONFIGS[1])
+        policies = page.evaluate("Object.values(clickswarm.game.states)"
+                                 ".map(s => s.policy)")
+        corrections = page.evaluate(
+            "(n) => clickswarm.game.sent.slice(n).map(m => m.command)"
+            ".filter(c => c.intervention)", before)
+        said.wait_for(rf"^game 2 of 2 \(close\): .* -> \S+ \(policy mined:{tree}\)$")
+        report = Path(said.wait_for(r"^report: (\S+)$", timeout=60).group(1))
+        page.wait_for_function("clickswarm.study().state === 'done'", timeout=10_000)
+        rows = page.locator("#rounds tbody tr").all_inner_texts()
     # game 2 ran game 1's tree, as its robots reported it to the page and the recording
     assert set(policies) == {f"mined:{tree}"}
     second = folder / f"{CONFIGS[1]}-2.rrd"

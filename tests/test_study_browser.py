@@ -10,12 +10,15 @@ started is still alive.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import re
 import subprocess
 import time
+from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import pytest
 from conftest import Lines, clickswarm, free_port, launch_chromium, needs_chromium, pid_alive
@@ -78,15 +81,18 @@ def play_one_game(page, config: str, timeout_s: float = 60.0) -> int:
     raise AssertionError(f"the game did not end within {timeout_s} s")
 
 
-def test_a_players_two_game_study(tmp_path: Path) -> None:
+@contextlib.contextmanager
+def study_in_chromium(out: Path, speed: float, *flags: str
+                      ) -> Iterator[tuple[Lines, Lines, Any]]:
+    """``clickswarm study`` of PLAYER's two games of CONFIGS (``flags`` added), its page
+    open in Chromium: its stdout's and stderr's lines and the page; then the browser
+    closed, the study's exit (0) waited for, and the study stopped by its pid."""
     sync_playwright = pytest.importorskip("playwright.sync_api").sync_playwright
-    out = tmp_path / "study"
     proc = clickswarm("study", "--player", PLAYER, "--games", "2", "--configs",
-                      ",".join(CONFIGS), "--speed", "5", "--max-sim-time", "40", "--port",
-                      str(free_port()), "--out", str(out), stdout=subprocess.PIPE,
-                      stderr=subprocess.PIPE, text=True)
+                      ",".join(CONFIGS), "--speed", f"{speed:g}", "--max-sim-time", "40",
+                      "--port", str(free_port()), "--out", str(out), *flags,
+                      stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     err = Lines(proc.stderr)
-    made = []
     try:
         said = Lines(proc.stdout)
         url = said.wait_for(r"open (http://127\.0\.0\.1:\d+/)").group(1)
@@ -95,30 +101,37 @@ def test_a_players_two_game_study(tmp_path: Path) -> None:
             try:
                 page = browser.new_page(viewport={"width": 1400, "height": 820})
                 page.goto(url)
-                for k, config in enumerate(CONFIGS, 1):
-                    page.wait_for_function(
-                        f"clickswarm.study() && clickswarm.study().game === {k} && "
-                        "clickswarm.study().state === 'ready'", timeout=60_000)
-                    banner = page.inner_text("#study")
-                    assert f"player {PLAYER}" in banner and f"game {k} of 2" in banner, banner
-                    if k == 2 and os.environ.get("CLICKSWARM_UPDATE_DOCS"):  # the guide's
-                        # picture, of a clean game 1 (a collision is no picture for it)
-                        assert "0 collisions" in banner, banner
-                        assert page.inner_text("#totals").startswith("collisions: 0")
-                        assert f"next: game 2 of 2 (config {config})" in banner, banner
-                        page.screenshot(path=str(ROOT / "docs" / "study.png"), full_page=True)
-                    page.click("#start")
-                    made.append(play_one_game(page, config))
-                    line = said.wait_for(rf"^game {k} of 2 \({config}\): .* (\d+) clicks -> ")
-                    assert int(line.group(1)) == made[-1]
-                report = Path(said.wait_for(r"^report: (\S+)$", timeout=120).group(1))
-                page.wait_for_function("clickswarm.study().state === 'done'", timeout=10_000)
-                assert str(report) in page.inner_text("#study")
+                yield said, err, page
             finally:
                 browser.close()
         assert proc.wait(30) == 0
     finally:
         stop(proc)
+
+
+def test_a_players_two_game_study(tmp_path: Path) -> None:
+    out = tmp_path / "study"
+    made = []
+    with study_in_chromium(out, 5) as (said, err, page):
+        for k, config in enumerate(CONFIGS, 1):
+            page.wait_for_function(
+                f"clickswarm.study() && clickswarm.study().game === {k} && "
+                "clickswarm.study().state === 'ready'", timeout=60_000)
+            banner = page.inner_text("#study")
+            assert f"player {PLAYER}" in banner and f"game {k} of 2" in banner, banner
+            if k == 2 and os.environ.get("CLICKSWARM_UPDATE_DOCS"):  # the guide's
+                # picture, of a clean game 1 (a collision is no picture for it)
+                assert "0 collisions" in banner, banner
+                assert page.inner_text("#totals").startswith("collisions: 0")
+                assert f"next: game 2 of 2 (config {config})" in banner, banner
+                page.screenshot(path=str(ROOT / "docs" / "study.png"), full_page=True)
+            page.click("#start")
+            made.append(play_one_game(page, config))
+            line = said.wait_for(rf"^game {k} of 2 \({config}\): .* (\d+) clicks -> ")
+            assert int(line.group(1)) == made[-1]
+        report = Path(said.wait_for(r"^report: (\S+)$", timeout=120).group(1))
+        page.wait_for_function("clickswarm.study().state === 'done'", timeout=10_000)
+        assert str(report) in page.inner_text("#study")
     assert all(n >= 2 for n in made), f"clicks per game: {made}"
     assert report == out / PLAYER / "report.md" and PLAYER in report.read_text()
     for k, config in enumerate(CONFIGS, 1):
