@@ -42,6 +42,7 @@ from dataclasses import dataclass, field
 from functools import cached_property, lru_cache, partial
 from typing import Any
 
+import msgspec
 import numpy as np
 
 from swarm import bus, commandline, policies, ros2
@@ -101,6 +102,17 @@ KEEPALIVE_S = 0.05  # the main thread wakes at least this often for a real drive
 IDLE_S = 1.0  # ... and this often for a simulated one (nothing to keep alive; waking every
 # 50 ms cost an idle agent about 4 ms of CPU a second, 0.4 of a core for a hundred)
 POSE_SOURCES = ("sim", "odom", "tracker")
+
+
+class _AnnounceHead(msgspec.Struct):
+    """What an agent reads of an announce first: a hundred agents hear every round of
+    three hundred points, and each is asked to bid in few of them."""
+
+    round: int
+    robots: list[str]
+
+
+_ANNOUNCE_HEAD = msgspec.json.Decoder(_AnnounceHead)
 
 
 @dataclass
@@ -229,7 +241,7 @@ class Agent:
     def handle(self, tag: str, key: str, payload: bytes) -> None:
         rel = self.keys.relative(key)
         cls = bus.message_type(rel)
-        if tag != "data" or cls is None:
+        if tag != "data" or cls is None or (cls is Announce and not self._asked(payload)):
             return
         msg = self.drops.decode(cls, rel, payload)
         if msg is None:
@@ -271,6 +283,16 @@ class Agent:
         self.on_tick(tick)
         for n in range(1, msg.steps):  # nothing reaches it meanwhile (World.window)
             self.on_tick(Tick.nth(tick.seq + n, tick.dt_s, tick.mode))
+
+    def _asked(self, announce: bytes) -> bool:
+        """Whether the announce is for this robot to read whole: it is asked to bid, or
+        it is round 0, which announces every point (a point's place never changes, and
+        a later round's are among them). A malformed one is read whole, to be counted."""
+        try:
+            head = _ANNOUNCE_HEAD.decode(announce)
+        except msgspec.DecodeError:
+            return True
+        return head.round == 0 or self.id in head.robots
 
     def _on_announce(self, msg: Announce) -> None:
         announced = {p.id: p for p in msg.points}
