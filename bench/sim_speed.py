@@ -32,6 +32,7 @@ Baselines:
 
     python bench/sim_speed.py [--sizes 3,12,24,48] [--ticks 300] [--config A] [--policy none]
     python bench/sim_speed.py --sizes 12,24,48 --make-game 2 --policy orca
+    python bench/sim_speed.py --sizes 12,24,48,100 --make-game 3 --policy fixed,orca
 """
 
 from __future__ import annotations
@@ -241,7 +242,9 @@ def main() -> int:
     parser.add_argument("--sizes", default="3,12,24,48", help="team sizes, comma separated")
     parser.add_argument("--ticks", type=int, default=300, help="ticks of each baseline")
     parser.add_argument("--config", default="A", help="game configuration")
-    parser.add_argument("--policy", default="none", help="policy of every robot")
+    parser.add_argument("--policy", default="none",
+                        help="policy of every robot; several, comma separated (fixed,orca): "
+                        "a row for each at every size, against the same IR-SIM run")
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--make-game", type=int, metavar="K",
                         help="play a generated game per size, K points per robot, in place "
@@ -256,6 +259,7 @@ def main() -> int:
     sizes = [int(s) for s in args.sizes.split(",")]
     game_is = f"make-game --points-per-robot {args.make_game}" if args.make_game else \
         f"--config {args.config}"
+    policies = [p.strip() for p in args.policy.split(",") if p.strip()]
     print(f"game: {game_is} --policy {args.policy} --seed {args.seed}, lockstep, "
           f"dt {DT_S} s; baselines {args.ticks} ticks each")
     try:
@@ -263,7 +267,8 @@ def main() -> int:
     except ImportError:
         print("IR-SIM is not installed (an optional bench dependency: "
               "pip install 'clickswarm[bench]'); its columns are skipped")
-    print(f"{'robots':>6} {'game t/s':>9} {'game xRT':>9} {'1-tick t/s':>10} {'bare t/s':>9} "
+    print(f"{'robots':>6} {'policy':>7} {'game t/s':>9} {'game xRT':>9} {'1-tick t/s':>10} "
+          f"{'bare t/s':>9} "
           f"{'1-tick/bare':>11} {'IR-SIM t/s':>11} {'IR-SIM xRT':>11} {'game/IR-SIM':>12} "
           f"{'late':>5} {'same':>5} {'moved':>7} {'IR moved':>8}")
     made = Path(tempfile.mkdtemp(prefix="sim_speed."))
@@ -274,21 +279,23 @@ def main() -> int:
             config, robots = str(made / f"made{n}.toml"), None
             write_game(Path(config), n, *rooms_for(n), args.make_game, args.seed)
         game = load_game(config, robots)
-        options = PlayOptions(config=config, robots=robots, policy=args.policy, seed=args.seed)
-        s = play(options)
-        one = play(dataclasses.replace(options, lookahead=1))  # the same game, tick by tick
-        game_tps, one_tps = (x["sim_time_s"] / DT_S / x["wall_time_s"] for x in (s, one))
-        late = sum(r["late_inputs"] for x in (s, one) for r in x["robots"].values())
         bare = bare_ticks_per_s(n, args.ticks, config)
         irsim = irsim_steps_per_s(n, args.ticks, (game.arena.width_m, game.arena.height_m))
-        moved = sum(r["path_length_m"] > 0 for r in s["robots"].values())
-        ir = ("-", "-", "-", "-") if irsim is None else (
-            f"{irsim[0]:.0f}", f"{irsim[0] * DT_S:.1f}", f"{game_tps / irsim[0]:.2f}",
-            f"{irsim[1]}/{n}")
-        print(f"{n:>6} {game_tps:>9.0f} {game_tps * DT_S:>9.1f} {one_tps:>10.0f} {bare:>9.0f} "
-              f"{one_tps / bare:>11.2f} {ir[0]:>11} {ir[1]:>11} {ir[2]:>12} {late:>5} "
-              f"{'yes' if comparable(s) == comparable(one) else 'NO':>5} "
-              f"{f'{moved}/{n}':>7} {ir[3]:>8}", flush=True)
+        for policy in policies:
+            options = PlayOptions(config=config, robots=robots, policy=policy, seed=args.seed)
+            s = play(options)
+            one = play(dataclasses.replace(options, lookahead=1))  # the same game, tick by tick
+            game_tps, one_tps = (x["sim_time_s"] / DT_S / x["wall_time_s"] for x in (s, one))
+            late = sum(r["late_inputs"] for x in (s, one) for r in x["robots"].values())
+            moved = sum(r["path_length_m"] > 0 for r in s["robots"].values())
+            ir = ("-", "-", "-", "-") if irsim is None else (
+                f"{irsim[0]:.0f}", f"{irsim[0] * DT_S:.1f}", f"{game_tps / irsim[0]:.2f}",
+                f"{irsim[1]}/{n}")
+            print(f"{n:>6} {policy:>7} {game_tps:>9.0f} {game_tps * DT_S:>9.1f} "
+                  f"{one_tps:>10.0f} {bare:>9.0f} {one_tps / bare:>11.2f} {ir[0]:>11} "
+                  f"{ir[1]:>11} {ir[2]:>12} {late:>5} "
+                  f"{'yes' if comparable(s) == comparable(one) else 'NO':>5} "
+                  f"{f'{moved}/{n}':>7} {ir[3]:>8}", flush=True)
     return 0
 
 
