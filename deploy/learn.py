@@ -10,20 +10,19 @@ expert a scripted player (:mod:`swarm_operator.personas`):
    mining data is made for ``clickswarm mine``. Under ``none`` every pause is an
    intervention (the policy lets every robot go).
 2. After round k the tree is mined from ALL of the player's games so far (free play
-   and corrections, each game balanced as the paper's: two no-click vectors per
-   click) into ``DIR/round-k/policy.json``, with the ``relative`` feature set (what
-   the deployed ``mined:FILE`` holds by, :mod:`miner.vectors`). As the deployed tree
-   holds a robot while it fires, a robot held paused (by the player, or by the tree
-   with the player's assent) is no "no action" vector: the no-click vectors come from
-   moving robots only.
+   and corrections) into ``DIR/round-k/policy.json``, with the ``relative`` feature set
+   (what the deployed ``mined:FILE`` holds by, :mod:`miner.vectors`). The scripted
+   player decides every tick, so every tick is labelled with its decision (DAgger's
+   expert labels): a robot it let move is no action, one it kept paused (its own pause,
+   or the tree's hold it let stand) an action, and its clicks as clicks.
 3. Round k + 1 runs that tree (``mined:DIR/round-k/policy.json``) and the player
    corrects it: it pauses a robot the tree lets go that it would pause, and releases
    (a resume, which overrides the policy: :mod:`swarm.agent`) one the tree holds that
    it would let go. Each such click is a Command with ``intervention`` set and the
    policy's decision (``policy_said``); the recorder keeps both and the miner reads
-   them (:class:`miner.game.Click`). A pause is an action vector, a release a
-   no-action one ("no pause here"); a state the tree held that the player let stand
-   is no no-click vector (:mod:`miner.vectors`).
+   them (:class:`miner.game.Click`). A click that the policy has made itself by the
+   time it goes out (a pause of a robot the tree, deciding from the same view, holds
+   already) is no intervention (:mod:`swarm_operator.personas`).
 
 Each round's figures go to ``DIR/rounds.json`` (one record a round) and
 ``DIR/learning.png``; with evaluation seeds (seeds the rounds never played), the

@@ -33,14 +33,22 @@ Balancing, as the paper: for every click two no-click vectors are drawn "at
 regular intervals in the log file", spread through the game; no vector comes
 from a collision state (the pair closer than two radii, or a collision event).
 
-Corrections (``clickswarm learn``, HG-DAgger): in a game the robots played under a
-mined policy, the player's clicks are its interventions, labelled with the player's
-action as any click (a pause of a robot the policy let go: an action; a release of a
-robot the policy held: no action, "no pause here"), and so are balanced as clicks. A
-robot its policy held while the player let it stand is the player agreeing with a
-pause, not a "no click" (no-action) state: the no-click vectors come from the states
-where the player did not click the robot and its policy did not hold it. A game played
-under ``none`` has no held states: free play is mined as before.
+Corrections (``clickswarm learn``, DAgger): a scripted player watches every tick, so
+every tick of a game is labelled with what it decided, not only its clicks (Ross et al.
+2011: the expert labels every state the learner visits). Under the hold semantics the
+deployed tree is asked, each tick, "should this robot be paused now?", and the player
+answered it each tick: a robot it let move (its policy let it go and the player did not
+pause it) is no action against every other robot; a robot kept paused (paused by the
+player, or held by its policy, and not yet released) is an action against the robot of
+the closest approach to come (least ``dca_cm``, as a click); a pause click is an action
+and a release click no action, as any click. The ticks from a click's view to its arrival
+are no one's: the player decided nothing else meanwhile (its attention is on one robot)
+and the clicked robot had not yet changed. (Mining only the clicks, balanced by two
+no-click vectors drawn at regular intervals, gave ~10 action vectors a round against
+no-click vectors of robots metres apart: the ranger's first tree held robots 30 cm apart
+and receding, and each round's corrections taught it nothing about the states near the
+boundary, where the player watched and let robots pass.) A game played under ``none``
+is labelled the same way.
 """
 
 from __future__ import annotations
@@ -51,7 +59,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from miner.game import COLLISION_RANGE_M, Game, releases
+from miner.game import COLLISION_RANGE_M, Game, releases, tick_at
 from swarm.features import DEFAULT_SET, FEATURE_SETS, Body, FeatureSet, feature_set, mode_code
 
 log = logging.getLogger(__name__)
@@ -135,12 +143,8 @@ def training_set(games: Sequence[Game], operator: str | None = None,
                  features: str = DEFAULT_SET, dagger: bool = False) -> Dataset:
     """The balanced training set of ``games`` for one operator's clicks (None: everyone's).
 
-    ``dagger``, as ``clickswarm learn`` mines: no-click vectors only from robots that
-    were moving (not from a robot the player, or anyone, held paused: under the hold
-    semantics the player's action there is a pause, not "no action"), and as many as
-    keep the paper's balance of one action to two no-action vectors with the releases
-    counted among the no-action ones (two for each pause, less one for each release:
-    a correction round's many releases would otherwise drown its pauses)."""
+    ``dagger``, as ``clickswarm learn`` mines (the ``relative`` set): every tick labelled
+    with the player's decision, not balanced (the module's "Corrections")."""
     fs = feature_set(features)
     parts = [_game_rows(g, k, operator, fs, dagger) for k, g in enumerate(games)]
     rows = [r for part in parts for r in part[0]]
@@ -156,8 +160,60 @@ def training_set(games: Sequence[Game], operator: str | None = None,
         releases=sum(p[3] for p in parts), feature_set=fs.name)
 
 
+def _dagger_rows(game: Game, k: int, operator: str | None,
+                 fs: FeatureSet) -> tuple[list[tuple], int, int, int]:
+    """Every tick labelled with the player's decision (the module's "Corrections")."""
+    X, valid, pairs = pair_vectors(game, fs)
+    T, R = game.have.shape
+    about = X[..., fs.features.index(LABELLING[fs.name].about)]
+    by_robot: dict[int, list[int]] = {}
+    for p, (r, _) in enumerate(pairs):
+        by_robot.setdefault(r, []).append(p)
+    reverse = {(r, o): p for p, (r, o) in enumerate(pairs)}
+    let_go = {(c.tick, c.robot) for c in releases(game.clicks)}
+    t_list = game.t_s.tolist()
+    busy = np.zeros(T, dtype=bool)  # a click on its way: the player decided nothing else
+    skip: set[tuple[int, int]] = set()  # (tick, pair) no one's
+    labels: dict[tuple[int, int], int] = {}  # (tick, pair) -> label
+    clicks = released = 0
+    for c in sorted(game.clicks, key=lambda c: c.t_s):
+        sent = tick_at(t_list, c.t_s)
+        busy[c.tick + 1:max(c.tick, sent if sent is not None else c.tick) + 2] = True
+        if operator is not None and c.issued_by != operator:
+            continue
+        near = [p for p in by_robot.get(c.robot, []) if valid[c.tick, p]]
+        if not near or (c.tick, near[0]) in labels:
+            continue
+        clicks += 1
+        label = 0 if (c.tick, c.robot) in let_go else 1
+        released += 1 - label
+        best = min(near, key=lambda p: about[c.tick, p])
+        for p in near:  # the clicked robot's other pairs say nothing of this click
+            skip.add((c.tick, p))
+        skip.add((c.tick, reverse[(pairs[best][1], c.robot)]))  # nor the other side's
+        labels[(c.tick, best)] = label
+    moving = game.mode == mode_code("moving") if game.mode.shape == (T, R) else game.have
+    paused = game.mode == mode_code("paused") if game.mode.shape == (T, R) else \
+        np.zeros((T, R), dtype=bool)
+    for i in np.flatnonzero(~busy):
+        for r in range(R):
+            near = [p for p in by_robot.get(r, []) if valid[i, p] and (i, p) not in skip]
+            if not near or any((i, p) in labels for p in by_robot.get(r, [])):
+                continue
+            if moving[i, r]:
+                labels.update(((int(i), p), 0) for p in near)
+            elif paused[i, r]:
+                labels[(int(i), min(near, key=lambda p: about[i, p]))] = 1
+    rows = [(X[i, p], label, k, int(game.seq[i]), float(game.t_s[i]),
+             game.robots[pairs[p][0]], game.robots[pairs[p][1]])
+            for (i, p), label in sorted(labels.items())]
+    return rows, int(X.shape[0] * X.shape[1]), clicks, released
+
+
 def _game_rows(game: Game, k: int, operator: str | None, fs: FeatureSet,
                dagger: bool = False) -> tuple[list[tuple], int, int, int]:
+    if dagger and fs.name == "relative":
+        return _dagger_rows(game, k, operator, fs)
     X, valid, pairs = pair_vectors(game, fs)
     labelling = LABELLING[fs.name]
     about = X[..., fs.features.index(labelling.about)]

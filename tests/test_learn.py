@@ -73,6 +73,25 @@ def test_player_lets_a_hold_stand_while_the_danger_lasts() -> None:
     assert sent[0].intervention and sent[0].policy_said == "go"
 
 
+def test_a_pause_the_policy_made_meanwhile_is_no_intervention() -> None:
+    # r2 comes at r1; the player decides to pause r1 (a reaction time before it can send
+    # it), and the policy, deciding from the same view, holds r1 first: the pause goes
+    # out to a robot its policy holds and corrects nothing (issue 23: these counted as
+    # corrections, about half of a round's)
+    player = ScriptedPlayer(get_persona("ranger"), seed=1)
+    robots = {"r1": seen("r1", 1, 1.0, 1.0, (2.0, 1.0)),
+              "r2": seen("r2", 1, 1.5, 1.0, (0.5, 1.0))}
+    assert play(player, robots, 1) == [] and player.pending is not None
+    whom = player.pending.robot
+    pose, state = robots[whom]
+    robots[whom] = seen(whom, 2, pose.x_m, pose.y_m, (state.wp_x_m, state.wp_y_m),
+                        paused_by="policy")
+    sent = play(player, robots, 6, start=1)
+    assert [(c.op, c.robot, c.policy_said, c.intervention) for c in sent][:1] == [
+        ("pause", whom, "go", False)]
+    assert player.interventions == 0
+
+
 def test_under_none_a_pause_is_an_intervention_its_resume_ends_it() -> None:
     robots = {"r1": seen("r1", 1, 1.0, 1.0, (2.0, 1.0), policy="none"),
               "r2": seen("r2", 1, 1.5, 1.0, (0.5, 1.0), policy="none")}
@@ -158,7 +177,41 @@ def test_miner_reads_interventions_and_leaves_agreed_holds_out_of_no_click_vecto
     assert sorted(ds.y.tolist()) == [0, 0, 0, 0, 0, 1]  # release 0, pause 1, 4 no-click
     assert r1_held == {(19, "r1")}  # only the release: r1's held ticks are no no-click vectors
     loop = training_set([game], None, "relative", dagger=True)  # as clickswarm learn mines
-    assert sorted(loop.y.tolist()) == [0, 0, 1]  # 1 pause : 2 no action, the release one
+    label = {(int(s), r): int(y) for s, r, y in zip(loop.seq, loop.robot, loop.y, strict=True)}
+    assert {s for (s, r), y in label.items() if r == "r1" and y} == set(range(19))  # kept held
+    assert label[(19, "r1")] == 0 and label[(24, "r2")] == 1  # the release, the pause
+    assert {s for s, _ in label} == set(range(30)) - {20, 21, 25, 26}  # clicks on their way
+    assert sum(label.values()) == 20
+
+
+def test_dagger_labels_every_tick_with_the_players_decision() -> None:
+    # The defect of issue 23: the loop mined only the clicks (about 10 action vectors a
+    # round) and two no-click vectors per click drawn across the game, robots metres apart;
+    # the near passes the player watched and let go were never in the data, nor the ticks
+    # it kept a robot paused. r2 passes r1 30 cm off (the player lets it), then r3 comes
+    # at r1 head on and the player pauses r1 until it has passed.
+    items: list[tuple[str, object]] = []
+    for k in range(60):
+        items.append(("clock", messages.Tick.nth(k, DT_S, "lockstep")))
+        paused = "operator" if 27 <= k < 50 else ""
+        for rid, (pose, state) in {
+                "r1": seen("r1", k, 1.0, 1.0, (2.0, 1.0), paused_by=paused, policy="none"),
+                "r2": seen("r2", k, 0.2 + 0.03 * k, 1.3, (3.0, 1.3), policy="none"),
+                "r3": seen("r3", k, 2.0 - 0.03 * k, 1.0, (0.0, 1.0), policy="none")}.items():
+            items += [(f"robot/{rid}/state", state), (f"robot/{rid}/pose", pose)]
+    items.append(("robot/r1/cmd", Command(op="pause", issued_by="p", t_s=2.7, robot="r1",
+                                          view_t_s=2.2, intervention=True, policy_said="go")))
+    items.append(("robot/r1/cmd", Command(op="resume", issued_by="p", t_s=5.0, robot="r1",
+                                          view_t_s=4.5, policy_said="go")))
+    ds = training_set([game_from_messages(items)], None, "relative", dagger=True)
+    label = {(int(s), r, o): int(y) for s, r, o, y in zip(ds.seq, ds.robot, ds.other, ds.y,
+                                                          strict=True)}
+    near_pass = [y for (s, r, o), y in label.items() if {r, o} == {"r1", "r2"} and s < 22]
+    assert len(near_pass) >= 40 and not any(near_pass)  # the pass it let go: no action
+    kept = [s for (s, r, o), y in label.items() if r == "r1" and y]
+    assert {29, *range(38, 45)} <= set(kept)  # the ticks it kept r1 paused: action
+    assert label[(22, "r1", "r3")] == 1 and label[(45, "r1", "r3")] == 0  # pause, release
+    assert not any(label.get((s, "r1", "r3")) for s in range(50, 60))
 
 
 def comparable(rounds: list[dict]) -> list[dict]:

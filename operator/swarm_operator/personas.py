@@ -30,7 +30,9 @@ a robot the policy holds (``RobotState.paused_by == "policy"``) that it would le
 (its own resume test: the danger it sees is past), it releases with a resume, which
 overrides the policy (:mod:`swarm.agent`). Each command says what the policy had
 decided in the view the persona clicked from (``Command.policy_said``) and whether it
-went against it (``Command.intervention``); under ``none`` every pause is one.
+went against it (``Command.intervention``): against that decision and the policy's decision
+when the command goes out, a reaction time later (a pause of a robot the policy has held
+meanwhile, from the same view, corrects nothing); under ``none`` every pause is one.
 
 Everything here is pure: :meth:`ScriptedPlayer.step` takes what a tick shows
 and returns the Commands to send, so it is tested without a bus.
@@ -190,7 +192,7 @@ class ScriptedPlayer:
         self._track_policy(states)
         out = []
         if self.pending is not None and t_s + 1e-9 >= self.pending.due_t_s:
-            out.append(self._issue(self.pending, t_s))
+            out.append(self._issue(self.pending, t_s, states.get(self.pending.robot)))
             self.pending = None
         if self.pending is None and poses:
             view_t_s = max((s.t_s for s in states.values()), default=t_s)
@@ -200,7 +202,7 @@ class ScriptedPlayer:
                 self.pending = _Pending(t_s + self.persona.reaction_s, view_t_s, op, robot,
                                         policy_said(states.get(robot)))
                 if self.persona.reaction_s <= 0.0:
-                    out.append(self._issue(self.pending, t_s))
+                    out.append(self._issue(self.pending, t_s, states.get(robot)))
                     self.pending = None
         return out
 
@@ -217,14 +219,21 @@ class ScriptedPlayer:
             if now is None or now.mode != "paused" or now.t_s > since + 1.0:
                 del self.released[rid]
 
-    def _issue(self, action: _Pending, t_s: float) -> Command:
+    def _issue(self, action: _Pending, t_s: float, now: RobotState | None) -> Command:
+        """The command of ``action``, sent at ``t_s`` with the robot's state ``now``: an
+        intervention when it goes against what the policy decided in the view it was
+        decided from and still decides now (a pause of a robot its policy has held since,
+        or a release of one it has let go since, corrects nothing: the policy and the
+        player decided the same in the same view, the policy acting first)."""
         if action.op == "pause":
             self.paused[action.robot] = t_s
         else:
             if action.robot not in self.paused:  # a robot its policy holds
                 self.released[action.robot] = t_s
             self.paused.pop(action.robot, None)
-        intervention = (action.op, action.policy_said) in (("pause", "go"), ("resume", "pause"))
+        against = (("pause", "go"), ("resume", "pause"))
+        intervention = ((action.op, action.policy_said) in against
+                        and (action.op, policy_said(now)) in against)
         self.sent += 1
         self.interventions += intervention
         return Command(op=action.op, issued_by=self.issued_by, t_s=t_s, robot=action.robot,
