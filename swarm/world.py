@@ -87,6 +87,9 @@ __all__ = ["LOOKAHEAD_TICKS", "RELAY_MARGIN_M", "World", "WorldOptions", "add_co
 log = logging.getLogger(__name__)
 
 STARTUP_TIMEOUT_S = 60.0
+# ... and a second more for each process still to join: a hundred agents started at once
+# on two cores share them while they load, so none is up before most of them are
+JOIN_S_PER_PROCESS = 1.0
 FAREWELL_S = 1.0  # after game_end, the world waits this long at most for the team to go
 
 
@@ -403,15 +406,16 @@ class World:
 
     def _team_joined(self) -> bool:
         """Wait for every robot and every process of ``--wait-for``: True once they are
-        up, False when stopped first; STARTUP_TIMEOUT_S in which none more joined raises
-        (a hundred agents starting on two cores take longer than that, and keep joining)."""
+        up, False when stopped first; a wait of STARTUP_TIMEOUT_S, and JOIN_S_PER_PROCESS
+        for each one still missing, in which none more joined raises (a hundred agents
+        starting on two cores take longer than that in all, and keep joining)."""
         started_wait = time.monotonic()
 
         def missing() -> list[str]:
             return [r for r in self.robots if r not in self.live()] + self.barrier.absent()
 
         waiting_for = len(missing())
-        while not self.pump(lambda: not missing(), STARTUP_TIMEOUT_S):
+        while not self.pump(lambda: not missing(), self._join_wait(waiting_for)):
             if self.stop.is_set():  # stopped, not timed out: no game, nothing to report
                 log.info("stopped after %.1f s, before the game started (waiting for %s)",
                          time.monotonic() - started_wait, ", ".join(missing()))
@@ -420,10 +424,14 @@ class World:
                 raise TimeoutError(
                     f"waited {time.monotonic() - started_wait:.0f} s for "
                     f"{', '.join(missing())} to join the game (none joined in the last "
-                    f"{STARTUP_TIMEOUT_S:.0f} s)")
+                    f"{self._join_wait(waiting_for):.0f} s)")
             waiting_for = len(missing())
             log.info("still waiting for %d of them", waiting_for)
         return True
+
+    @staticmethod
+    def _join_wait(missing: int) -> float:
+        return STARTUP_TIMEOUT_S + JOIN_S_PER_PROCESS * missing
 
     def _send(self, started: float) -> list[Tick]:
         """This step's ticks (a window of them in lockstep): the first goes out on the
