@@ -20,7 +20,7 @@ report's path is printed. Several players' studies mined together
 Assisted (``--assist``; :mod:`deploy.learn`'s correction loop with a person for the
 scripted expert): game 1 is free play (policy ``none``; ``--assist POLICY``: POLICY),
 and after each game k the player's tree is mined from all their games so far
-(:func:`deploy.learn.mine_round`, as ``clickswarm learn`` mines a round) into
+(:func:`miner.dagger.mine_round`, as ``clickswarm learn`` mines a round) into
 ``OUT/NAME/round-k/``; game k + 1 runs it (``mined:OUT/NAME/round-k/policy.json``).
 The console marks each click as a correction: a click on a robot the policy lets go
 pauses it, on one it holds releases it (a resume), each Command with ``intervention``
@@ -263,7 +263,7 @@ def train(study: Study) -> tuple[dict[str, Any] | None, str, str]:
     games so far into ``OUT/NAME/round-k/`` (as ``clickswarm learn`` mines a round), and
     ``OUT/NAME/rounds.json`` written with its record; (the record, the tree's
     policy.json, what to say), (None, "", why) when there was nothing to mine."""
-    from deploy.learn import GameResult, describe, mine_round, write_rounds
+    from miner.dagger import GameResult, describe, mine_round, write_rounds
     from miner.mine import load_game
 
     results = []
