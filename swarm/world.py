@@ -341,12 +341,21 @@ class World:
                 or self.rows or self.alive_others - {"recorder"}:
             return 1
         most = min(o.lookahead, int(round((o.max_sim_time_s - self.t_s) / o.dt_s)) + 1)
-        # no robot steps further ahead of what the recorder has on disk than the world
-        # may go one tick at a time
-        recorder = self.barrier.recorder_ticks(self.seq)
-        if recorder is not None:
-            most = min(most, recorder)
-        return lockstep.window(list(self.robots.values()), self.seq, most, o.dt_s)
+        steps = lockstep.window(list(self.robots.values()), self.seq, most, o.dt_s)
+        self._recorder_allows(steps)
+        return steps
+
+    def _recorder_allows(self, steps: int) -> None:
+        """Wait until the recorder has on disk all but the slack of a window of ``steps``
+        (at most ``BARRIER_TIMEOUT_S``): no robot steps further ahead of it than the
+        world may go one tick at a time. The world waits rather than cut the window
+        short: a window's length comes from the game alone, or a recorded game on a busy
+        host (its recorder behind) stepped other windows and came out another game."""
+        def allowed() -> bool:
+            ticks = self.barrier.recorder_ticks(self.seq)  # one tick: the barrier's wait
+            return ticks is None or steps == 1 or ticks >= steps
+
+        self.pump(allowed, BARRIER_TIMEOUT_S)
 
     def relay(self, tick: Tick, steps: int = 1) -> None:
         """Send each robot its tick (:class:`RobotTick`) with the states of the robots

@@ -20,7 +20,7 @@ from swarm.arena import TOP_SPEED_MPS, load_game
 from swarm.mined_tree import MinedTree
 from swarm.policies import Neighbour, Observation, make
 from swarm.policies.mined import MinedPolicy, tree_reach_m
-from swarm.world import RELAY_MARGIN_M
+from swarm.world import RELAY_MARGIN_M, World, WorldOptions
 
 KEYS = bus.Keys()
 
@@ -137,6 +137,38 @@ def test_a_window_lasts_until_two_robots_could_come_within_reach_or_one_be_done(
     relay.tick(5)
     world.alive_others.add("operator:web")
     assert place(4.0) == 1  # an operator may send one at any time
+
+
+class _Inbox:
+    """Hands the world what it is given, one item a get (nothing more: a timeout)."""
+
+    def __init__(self, *items: tuple[str, str, bytes]) -> None:
+        self.items = list(items)
+
+    def get(self, timeout: float) -> tuple[str, str, bytes] | None:
+        return self.items.pop(0) if self.items else None
+
+
+def test_a_lagging_recorder_delays_a_window_and_does_not_shorten_it():
+    """A window's length comes from the game alone: with the recorder behind, the world
+    waits for its report and then sends the window the game gives (a window cut short to
+    the recorder's lag made a recorded game on a busy host another game than its run)."""
+    world = World(WorldOptions("D", 2, wait_for=("recorder",)), load_game("D", 2), KEYS,
+                  lambda k, m: None, inbox=None)
+    world.seq, world.t_s = 5, 0.5
+    for robot in world.robots.values():
+        robot.alive = True
+    world.robots["r1"].assigned, world.robots["r2"].assigned = ["p1", "p2"], ["p3", "p4"]
+    for robot, x in (("r1", 1.0), ("r2", 4.0)):
+        world.handle("data", KEYS.robot(robot, "state"),
+                     messages.encode(state(robot, 4, x, reach_m=0.37)))
+    slack = world.barrier.slack
+    world.barrier.up.add("recorder")
+    world.barrier.ack("recorder", 4 - slack)  # on disk: what tick 5 needs, no more
+    report = messages.RecorderStatus(seq=9, t_s=0.9)  # far enough for a window of 10
+    world.inbox = _Inbox(("data", KEYS("recorder/status"), messages.encode(report)))
+    assert world.window() == 10
+    assert world.barrier.acks["recorder"] == 9 and not world.inbox.items  # it waited
 
 
 def _scene(rng: random.Random) -> Observation:
