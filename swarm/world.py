@@ -341,6 +341,10 @@ class World:
                 or self.rows or self.alive_others - {"recorder"}:
             return 1
         most = min(o.lookahead, int(round((o.max_sim_time_s - self.t_s) / o.dt_s)) + 1)
+        if self.barrier.recorder_ticks(self.seq) is not None:
+            # the recorder writes once half its slack went by: a window of that many
+            # ticks seldom waits for it (a fixed bound, not what it has on disk now)
+            most = min(most, max(1, self.barrier.slack // 2))
         steps = lockstep.window(list(self.robots.values()), self.seq, most, o.dt_s)
         self._recorder_allows(steps)
         return steps

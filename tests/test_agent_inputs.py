@@ -165,10 +165,14 @@ def test_a_lagging_recorder_delays_a_window_and_does_not_shorten_it():
     slack = world.barrier.slack
     world.barrier.up.add("recorder")
     world.barrier.ack("recorder", 4 - slack)  # on disk: what tick 5 needs, no more
-    report = messages.RecorderStatus(seq=9, t_s=0.9)  # far enough for a window of 10
+    report = messages.RecorderStatus(seq=4, t_s=0.4)  # all of the tick before on disk
     world.inbox = _Inbox(("data", KEYS("recorder/status"), messages.encode(report)))
-    assert world.window() == 10
-    assert world.barrier.acks["recorder"] == 9 and not world.inbox.items  # it waited
+    half = slack // 2  # with a recorder, a window is at most half its slack
+    assert world.window() == half < 10
+    assert world.barrier.acks["recorder"] == 4 and not world.inbox.items  # it waited
+    world.barrier.ack("recorder", 5 + half - 1 - slack)  # just enough on disk: no wait
+    world.inbox = _Inbox(("data", KEYS("recorder/status"), messages.encode(report)))
+    assert world.window() == half and world.inbox.items
 
 
 def _scene(rng: random.Random) -> Observation:
