@@ -6,19 +6,22 @@ relay, ``robot/<id>/@tick``, is not under ``**``: it repeats what is recorded as
 came. :class:`Recorder` turns samples into rows (no zenoh in it); :func:`main` is
 the process around it.
 
-Crash safety: buffered rows are written and the stream flushed to the file
-(on a thread of its own, :class:`DiskFlusher`, which then reports what is on disk)
-once ``FLUSH_SIM_S`` of sim time went by (but at most every ``FLUSH_S`` = 2 ms
+Crash safety: a recording to a file alone (no live viewer) appends each sample as it
+came to a journal beside the file (:mod:`swarm.recording.journal`, one plain write a
+flush, :class:`JournalTaker`) and builds the .rrd from it once the game is over
+(:func:`fill`); with a live viewer, buffered rows are written to rerun and the stream
+flushed on a thread of its own (:class:`DiskFlusher`). Either way what is on disk is
+reported once ``FLUSH_SIM_S`` of sim time went by (but at most every ``FLUSH_S`` = 2 ms
 of wall time) or every ``FLUSH_MAX_S`` of wall time (:func:`_due`), so a recorder
 killed with SIGKILL loses less than the world's slack of 0.9 s of sim time in a lockstep
 game, and at most 0.25 s in a realtime one. Robots, text logs and the closest pair
-distance, which the reader does not need, are written at most every ``VISUALS_S`` to a
-live viewer, every ``VISUALS_FILE_S`` to the file alone.
+distance, which the reader does not need, go to a live viewer at most every
+``VISUALS_S``.
 
-What a recording costs is mostly per write, not per message (bench/recorder_cpu.py):
+What a write to rerun costs is mostly per write, not per message (bench/recorder_cpu.py):
 each write is a few calls into pyarrow and rerun, tens of us each once their code is out
-of the CPU's caches, and a trip through rerun's threads to the file. So a write holds as
-many rows as crash safety lets it (``FLUSH_SIM_S``, visuals ``VISUALS_FILE_S``), its
+of the CPU's caches, and a trip through rerun's threads to the file. So the game's path
+writes a journal instead, a build from it writes many rows a write (``BUILD_ROWS``), its
 columns are built in as few calls as will do, and :meth:`Recorder.handle` keeps rows that
 the garbage collector does not track, not the messages.
 The recorder stops on SIGINT/SIGTERM or after recording the Event ``game_end``, and
@@ -81,11 +84,8 @@ FLUSH_S = 0.002
 FLUSH_SIM_S = 0.45  # ... once this much sim time went by ...
 STATUS_KEY = "recorder/status"
 FLUSH_MAX_S = 0.25  # ... or this much wall time (realtime games: 4 flushes a second)
-# robot visuals (not needed to read the file back) at most this often to a live viewer ...
+# robot visuals (not needed to read the file back) at most this often to a live viewer
 VISUALS_S = 0.25
-# ... and to the file alone, which no one watches grow: each write of them costs a few ms
-# (an archetype's columns and a send per entity), the rows they hold almost nothing
-VISUALS_FILE_S = 1.0
 # ``clickswarm record`` runs this much nicer than the game: in lockstep it is no part of the
 # tick's critical path (the world waits for it only RECORDER_SLACK_S behind), so its work
 # goes where the world and the agents leave a core idle instead of between them
@@ -392,7 +392,6 @@ def main(options: bus.BusOptions, out: str, viewer: str | None, config: str | No
             token.undeclare()
     if viewer is None:  # off the bus: the game is over, nobody waits for this
         fill(recorder, journal_of(out))
-    recorder.flush()
     rec.disconnect()
     log.info("recorded %d messages to %s (%d dropped)", recorder.recorded, out,
              recorder.drops.total)
@@ -414,9 +413,10 @@ def _stream_game(inbox: bus.Inbox, recorder: Recorder, stop: threading.Event,
     """A game watched live: rows to rerun as they come, flushed on a thread of its own."""
     flusher = DiskFlusher(recorder.rec, lambda s: status.put(messages.encode(s)))
     try:
-        _loop(inbox, recorder, stop, lambda: flusher.request(recorder.status()), VISUALS_S)
+        _loop(inbox, recorder, stop, lambda: flusher.request(recorder.status()))
     finally:
         flusher.close()
+        recorder.flush()
 
 
 BUILD_ROWS = 20_000  # samples a write when a recording is built from its journal
@@ -490,8 +490,8 @@ def _due(recorder: Recorder | JournalTaker, last: float) -> float:
 
 
 def _loop(inbox: bus.Inbox, recorder: Recorder | JournalTaker, stop: threading.Event,
-          report: Callable[[], None], visuals_s: float = VISUALS_S) -> None:
-    """Take in samples, write (visuals at most every ``visuals_s``) and ``report`` when
+          report: Callable[[], None]) -> None:
+    """Take in samples, write (visuals at most every ``VISUALS_S``) and ``report`` when
     :func:`_due`, until ``stop`` or the game's end."""
     last = last_visuals = time.monotonic()
     while not stop.is_set():
@@ -501,7 +501,7 @@ def _loop(inbox: bus.Inbox, recorder: Recorder | JournalTaker, stop: threading.E
             return
         now = time.monotonic()
         if now >= _due(recorder, last):
-            visuals = now - last_visuals >= visuals_s
+            visuals = now - last_visuals >= VISUALS_S
             recorder.write(visuals)
             report()
             last = now
