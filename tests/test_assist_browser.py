@@ -204,7 +204,9 @@ def test_a_two_game_assisted_series_runs_the_first_games_tree_and_records_correc
     folder = out / PLAYER
     tree = folder / "round-1" / "policy.json"
     with study_in_chromium(out, 4, "--assist") as (said, err, page):
-        assert "free play" in page.inner_text("#assist")
+        # the page draws the study's status once it comes over the socket
+        page.wait_for_function("document.getElementById('assist').innerText"
+                               ".includes('free play')", timeout=30_000)
         page.click("#start")
         free_clicks = play_free(page, CONFIGS[0])
         said.wait_for(r"^game 1 of 2 \(intersect\): .* -> \S+ \(policy none\)$")
