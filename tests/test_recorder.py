@@ -81,9 +81,10 @@ def test_round_trip_every_message_type(router: str, tmp_path: Path) -> None:
     stream = sample_stream()
     proc = start_recorder(router, out, "--config", "A")
     try:
-        with bus.open_session(bus.BusOptions(connect=(router,), session=SESSION)) as session:
+        options = bus.BusOptions(connect=(router,), session=SESSION)
+        with bus.open_session(options) as session, bus.open_session(options) as agent:
             wait_alive(session, keys, "recorder")
-            token = session.liveliness().declare_token(keys.alive("agent", "r9"))
+            token = agent.liveliness().declare_token(keys.alive("agent", "r9"))
             pubs = bus.Publishers(session)
             for i, (key, msg) in enumerate(stream):
                 if i == 10:  # malformed payloads are dropped, never recorded
@@ -91,8 +92,10 @@ def test_round_trip_every_message_type(router: str, tmp_path: Path) -> None:
                     pubs.put(keys("robot/r1/state"), b"\xff not json")
                     pubs.put(keys("no/such/key"), b"{}")
                 if i == len(stream) - 1:
-                    token.undeclare()
-                    time.sleep(0.2)
+                    token.undeclare()  # the router has let go of it (and told the
+                    # recorder) before the last message, which comes after it
+                    wait_for(lambda: "r9" not in bus.alive_ids(session, keys, "agent", 0.5),
+                             20, "r9's token did not go", 0.05)
                 pubs.put(keys(key), m.encode(msg))
             assert proc.wait(timeout=20) == 0, proc.stderr.read()
     finally:
