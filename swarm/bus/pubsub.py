@@ -84,10 +84,16 @@ class Inbox:
     thread reads: zenoh's receiving thread runs no Python (no GIL to take, no
     callback thread), which is the per-message cost of a process that hears a
     whole team. Whether a key is wanted is remembered per key. The channel's
-    ``recv()`` has no timeout, so timed waits and liveliness changes (which come
-    through their own subscriber, queued in arrival order) put an empty sample on
-    the inbox's wake key, which lies under the prefix (:func:`wake_key`), a key subtree
+    ``recv()`` has no timeout, so timed waits put an empty sample on the inbox's wake
+    key, which lies under the prefix (:func:`wake_key`), a key subtree
     (``clickswarm/**``, ``clickswarm/<session>/**``). Items are ``(kind, key, payload)``.
+
+    Liveliness changes come through their own subscriber into a FIFO channel of
+    their own, also filled by zenoh's receiving thread, which a callback only wakes
+    the main thread for. A data sample is held back while that channel has a change
+    in it: a change that came before a sample (a robot's token gone, then the game's
+    end) is taken before it, however late the callback's thread gets the GIL on a busy
+    host.
     """
 
     MATCH_CACHE = 4096  # keys remembered; a flood of made-up keys only empties it
@@ -109,18 +115,19 @@ class Inbox:
             self._wake_key, allowed_destination=zenoh.Locality.SESSION_LOCAL)
         self._events: queue.SimpleQueue[tuple[str, str, bytes]] = queue.SimpleQueue()
         self._data: zenoh.Subscriber | None = None
+        self._liveliness: list[Any] = []  # the channels of the liveliness subscribers
+        self._held: zenoh.Sample | None = None  # a sample behind a liveliness change
         self._waker: _Waker | None = None
 
     def subscribe(self, key_expr: str, kind: str = "data") -> None:
         if kind == "liveliness":
-            def on_token(sample: zenoh.Sample) -> None:
-                put = sample.kind == zenoh.SampleKind.PUT
-                self._post((f"liveliness:{'put' if put else 'delete'}", str(sample.key_expr),
-                            b""))
-
             self._channel()
+            channel = self.session.liveliness().declare_subscriber(
+                key_expr, zenoh.handlers.FifoChannel(self.CAPACITY), history=True)
+            self._liveliness.append(channel)
+            self._handles.append(channel)
             self._handles.append(self.session.liveliness().declare_subscriber(
-                key_expr, on_token, history=True))
+                key_expr, lambda _sample: self._wake()))
             return
         wanted = zenoh.KeyExpr(key_expr)
         if not self._prefix.includes(wanted) and "@" in key_expr:
@@ -148,7 +155,7 @@ class Inbox:
         return self._data
 
     def _post(self, item: tuple[str, str, bytes]) -> None:
-        """An item from a subscriber of its own (liveliness, a verbatim key): queued in
+        """An item from a subscriber of its own (a verbatim key): queued in
         arrival order, and the main thread woken for it."""
         self._events.put(item)
         self._wake()
@@ -164,8 +171,10 @@ class Inbox:
         channel = self._channel()
         deadline = None if timeout is None else time.monotonic() + timeout
         while True:
-            sample = channel.try_recv()
-            if sample is None:
+            sample, self._held = self._held, None
+            if sample is None and (sample := channel.try_recv()) is None:
+                if (change := self._change()) is not None:
+                    return change
                 if deadline is not None:
                     if time.monotonic() >= deadline:
                         return None
@@ -173,6 +182,9 @@ class Inbox:
                         self._waker = _Waker(self._wake)
                     self._waker.arm(deadline)
                 sample = channel.recv()
+            if (change := self._change()) is not None:
+                self._held = sample  # it came after the change
+                return change
             key = str(sample.key_expr)
             if key == self._wake_key:
                 try:
@@ -186,6 +198,14 @@ class Inbox:
                 wanted = self._learn(key, sample.key_expr)
             if wanted:
                 return "data", key, sample.payload.to_bytes()
+
+    def _change(self) -> tuple[str, str, bytes] | None:
+        """The first liveliness change waiting, if any."""
+        for channel in self._liveliness:
+            if (sample := channel.try_recv()) is not None:
+                put = sample.kind == zenoh.SampleKind.PUT
+                return f"liveliness:{'put' if put else 'delete'}", str(sample.key_expr), b""
+        return None
 
     def _learn(self, key: str, key_expr: zenoh.KeyExpr) -> bool:
         """Whether ``key`` is wanted, remembered (not a wake of another inbox)."""
