@@ -22,11 +22,13 @@ it arrives. Printed per game:
   game's processes: the game's process and play's children (world, agents, recorder),
   sampled every ``SAMPLE_S`` (a process's CPU as last sampled, so a little under);
 
-and the same for the browser (every Chromium process) and the server over the run.
-On this 2-core machine, with others working, at most 2 players.
+and the same for the browser (every Chromium process) and the server over the run,
+then the CPU of every process sampled by what it is (play, world, agent, record, the
+server, Chromium's browser, renderers and GPU process), where the machine's time goes.
+On this 2-core machine (the browser on it too), 4 players meet every goal; see docs/serve.md.
 
     python bench/players.py [--players 2] [--games 2] [--configs intersect,close]
-                            [--speed 1] [--json FILE]
+                            [--speed 1] [--browser-nice 0] [--json FILE]
 """
 
 from __future__ import annotations
@@ -116,6 +118,7 @@ class Usage:
 
     root: int
     cpu_s: dict[int, float] = field(default_factory=dict)  # per pid, as last sampled
+    roles: dict[int, str] = field(default_factory=dict)  # per pid: what it is (role())
     peak_pss: int = 0  # proportional set size: shared pages split among their users
     started: float = field(default_factory=time.monotonic)
     ended: float | None = None
@@ -129,6 +132,7 @@ class Usage:
             except psutil.Error:
                 continue
             self.cpu_s[pid] = times.user + times.system
+            self.roles[pid] = role(p)  # as last sampled: a child names itself once up
             pss += mem.pss
         self.peak_pss = max(self.peak_pss, pss)
 
@@ -137,6 +141,46 @@ class Usage:
         cpu = sum(self.cpu_s.values())
         return {"cpu_s": round(cpu, 2), "cpu_pct": round(100 * cpu / wall, 1) if wall else 0,
                 "pss_mb": round(self.peak_pss / 2**20, 1)}
+
+
+    def by_role(self) -> dict[str, tuple[float, int]]:
+        """CPU seconds and processes per role."""
+        out: dict[str, tuple[float, int]] = {}
+        for pid, cpu in self.cpu_s.items():
+            total, count = out.get(self.roles.get(pid, "?"), (0.0, 0))
+            out[self.roles.get(pid, "?")] = (total + cpu, count + 1)
+        return out
+
+
+def role(p: psutil.Process) -> str:
+    """What a process is: a Chromium process's type (browser, renderer, gpu-process,
+    utility), a game's process's role (game, world, agent, recorder), a clickswarm
+    command's subcommand (serve), or its name."""
+    try:
+        argv = p.cmdline()
+    except psutil.Error:
+        return "?"
+    if "chrom" in p.name().lower():
+        kinds = [a.split("=", 1)[1] for a in argv if a.startswith("--type=")]
+        return f"chromium {kinds[0] if kinds else 'browser'}"
+    name = p.name()  # a game's processes are named by clickswarm: "agent-r1", "game-p1-2"
+    if not name.startswith("python"):
+        return name.split("-", 1)[0]
+    words = [a for a in argv if not a.startswith("-")]
+    for i, word in enumerate(words[:-1]):
+        if word.endswith("clickswarm"):
+            return words[i + 1]
+    return name
+
+
+def add_roles(usages: list[Usage]) -> dict[str, tuple[float, int]]:
+    """The CPU seconds and processes per role of many process trees."""
+    out: dict[str, tuple[float, int]] = {}
+    for usage in usages:
+        for name, (cpu, count) in usage.by_role().items():
+            total, n = out.get(name, (0.0, 0))
+            out[name] = (total + cpu, n + count)
+    return out
 
 
 def tree(pid: int) -> list[int]:
@@ -278,6 +322,11 @@ def play(url: str, tokens: dict[str, str], args: argparse.Namespace, ear: BusEar
                 page.goto(f"{url}/?token={token}")
                 page.wait_for_function("window.clickswarm && clickswarm.study()")
                 page.evaluate(PAGE_PLAYER, {"near": NEAR_M, "apart": APART_M, "hold": HOLD_S})
+            for pid in chromium_pids() if args.browser_nice else ():
+                try:  # players' browsers are on their own machines, not the server's
+                    psutil.Process(pid).nice(args.browser_nice)
+                except psutil.Error:
+                    pass
             deadline = time.monotonic() + args.timeout
             while True:
                 now = status(url)
@@ -346,6 +395,10 @@ def print_rows(rows: list[dict], watcher: Watcher) -> None:
         f = usage.figures()
         print(f"{name}: cpu {f['cpu_s']} s ({f['cpu_pct']} % of a core over the run), "
               f"peak pss {f['pss_mb']} MB")
+    print("cpu s by process (processes), games, server and browser together:")
+    roles = add_roles([*watcher.games.values(), watcher.serve, watcher.browser])
+    for name, (cpu, count) in sorted(roles.items(), key=lambda kv: -kv[1][0]):
+        print(f"  {name:24} {cpu:8.2f} ({count})")
 
 
 def main() -> int:
@@ -356,6 +409,10 @@ def main() -> int:
     parser.add_argument("--speed", type=float, default=1.0)
     parser.add_argument("--max-sim-time", type=float, default=120.0)
     parser.add_argument("--timeout", type=float, default=600.0, help="wall s for the series")
+    parser.add_argument("--browser-nice", type=int, default=0, metavar="N",
+                        help="run Chromium at niceness N (19: the server's CPU goes to the "
+                             "games first, as when each player's browser is on their own "
+                             "machine)")
     parser.add_argument("--json", type=Path, help="also write the figures here")
     args = parser.parse_args()
     sys.path.insert(0, str(HERE))
@@ -372,8 +429,10 @@ def main() -> int:
             server.wait(30)
     print_rows(rows, watcher)
     if args.json:
+        roles = add_roles([*watcher.games.values(), watcher.serve, watcher.browser])
         args.json.write_text(json.dumps({"games": rows, "browser": watcher.browser.figures(),
-                                         "server": watcher.serve.figures()}, indent=1))
+                                         "server": watcher.serve.figures(),
+                                         "cpu_s_by_role": roles}, indent=1))
     return 0
 
 

@@ -6,16 +6,18 @@ from __future__ import annotations
 import _thread
 import ctypes
 import errno
+import multiprocessing
 import signal
 import socket
 import subprocess
 import threading
 import time
 import urllib.request
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any, TypeVar
 
 PR_SET_PDEATHSIG = 1
+PR_SET_NAME = 15
 T = TypeVar("T")
 
 
@@ -96,6 +98,27 @@ def die_with_parent() -> None:
     """Have the kernel send this process SIGTERM when its parent dies (Linux)."""
     try:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+    except OSError:
+        pass
+
+
+def fork_server(preload: Iterable[str]) -> Any:
+    """A multiprocessing context whose processes come from a fork server that imported
+    ``preload`` once: a process then starts in milliseconds, where a ``spawn`` one
+    imports it all again (half a second of CPU each, most of a short game's). The server
+    is a fresh interpreter with no thread and no session, started on first use (the
+    first caller's ``preload`` holds for the process), and ends with this process; its
+    children, with :func:`die_with_parent`, with it."""
+    context = multiprocessing.get_context("forkserver")
+    context.set_forkserver_preload(list(preload))
+    return context
+
+
+def name_process(name: str) -> None:
+    """Name this process (Linux: what ``ps``, ``top`` and psutil show, at most 14
+    characters here, so psutil does not look for a longer one in the command line)."""
+    try:
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_NAME, name[:14].encode())
     except OSError:
         pass
 

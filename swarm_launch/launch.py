@@ -40,7 +40,16 @@ from swarm import bus, commandline, policies, ros2
 from swarm import options as opts
 from swarm.agent import AgentOptions
 from swarm.arena import load_game
-from swarm.localhost import die_with_parent, free_port, http_ok, port_problem, wait_for, wait_port
+from swarm.localhost import (
+    die_with_parent,
+    fork_server,
+    free_port,
+    http_ok,
+    name_process,
+    port_problem,
+    wait_for,
+    wait_port,
+)
 from swarm.options import add_arguments, argv_of, derive, opt, shared
 from swarm.ros2_robot import RobotOptions
 from swarm.world import STARTUP_TIMEOUT_S, WorldOptions, format_summary
@@ -71,6 +80,7 @@ def _child(argv: list[str], last_line: str | None = None, stdout: bool = True) -
     stderr in the file ``last_line`` for the launcher. Without ``stdout`` what it prints
     there is dropped (the world's summary: the launcher prints its own)."""
     die_with_parent()
+    name_process(mp.current_process().name)  # "agent-r1": ps and top tell them apart
     if not stdout:
         sys.stdout = open(os.devnull, "w")  # the process's own, until it ends
 
@@ -94,18 +104,22 @@ VIEWERS = ("spawn", "web")  # --viewer's words; any other is a viewer's URL
 RECORDER_FINISH_S = 120.0  # a recorder's time to build its file once the game is over
 
 
+# what a game's children import, once for all of them (fork_server)
+PRELOAD = ("swarm_launch.launch", "swarm.world", "swarm.agent", "swarm.recording.recorder")
+
+
 @dataclass
 class Children:
-    """The processes of one game, started with ``spawn`` and stopped by pid; each leaves its
-    last stderr line in ``folder`` (if given) when it exits with an error."""
+    """The processes of one game, forked by a fork server and stopped by pid; each leaves
+    its last stderr line in ``folder`` (if given) when it exits with an error."""
 
     folder: Path | None = None
     procs: list[tuple[str, str, Any]] = field(default_factory=list)
 
     def start(self, role: str, ident: str, argv: list[str]) -> Any:
-        proc = mp.get_context("spawn").Process(
+        proc = fork_server(PRELOAD).Process(
             target=_child, args=(argv, self._last_line(role, ident), role != "world"),
-            name=f"{role}-{ident}",
+            name=role if ident == role else f"{role}-{ident}",
             daemon=False)
         proc.start()
         self.procs.append((role, ident, proc))

@@ -64,7 +64,7 @@ import msgspec
 
 from swarm import commandline
 from swarm.datafile import TOML_WORDS, convert, read_toml
-from swarm.localhost import die_with_parent, listens, wait_for
+from swarm.localhost import die_with_parent, fork_server, listens, name_process, wait_for
 from swarm_launch.study import (
     GAMES,
     PLAYER_NAME,
@@ -177,6 +177,7 @@ def _job(fn: Callable[..., Any], args: tuple[Any, ...], result: Any) -> None:
     a second signal would cut play's stopping of its children short), run
     ``fn(*args)``, send back ("ok", what it returned) or ("error", what went wrong)."""
     die_with_parent()
+    name_process(mp.current_process().name)  # "game-ada-2"
     os.setpgid(0, 0)
     try:
         outcome: tuple[str, Any] = ("ok", fn(*args))
@@ -191,13 +192,12 @@ def _job(fn: Callable[..., Any], args: tuple[Any, ...], result: Any) -> None:
 
 
 class Job:
-    """``fn(*args)`` in a process of its own (``spawn``) that dies with the server; what
-    it returned, or the error it raised as text, comes back on a pipe. Started from the
-    main thread (the parent ``PR_SET_PDEATHSIG`` watches is the thread that started it);
-    stopped by pid."""
+    """``fn(*args)`` in a process of its own that dies with the server (its parent, which
+    ``PR_SET_PDEATHSIG`` watches, is the server's fork server, which ends with it); what
+    it returned, or the error it raised as text, comes back on a pipe. Stopped by pid."""
 
     def __init__(self, role: str, ident: str, fn: Callable[..., Any], *args: Any) -> None:
-        context = mp.get_context("spawn")
+        context = fork_server(("swarm_launch.serve", "swarm_launch.launch"))
         self.role, self.ident = role, ident
         self._pipe, self._sender = context.Pipe(duplex=False)
         self.proc = context.Process(target=_job, args=(fn, args, self._sender),

@@ -14,6 +14,7 @@ import sys
 import threading
 import time
 from collections.abc import Iterable, Iterator
+from multiprocessing import forkserver
 from pathlib import Path
 
 import psutil
@@ -134,6 +135,9 @@ def no_process_left_behind() -> Iterator[None]:
     root = os.getpid()
     before = processes()
     yield
+    # the fork server a test's in-process launcher started (it lives as long as its
+    # process does, here the suite's, so the suite stops it)
+    forkserver._forkserver._stop()  # type: ignore[attr-defined]
     psutil.wait_procs(running(leftovers(root, before)), timeout=5.0)  # those still exiting
     left = leftovers(root, before)
     for p in running(left):
