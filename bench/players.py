@@ -132,7 +132,8 @@ class Usage:
             except psutil.Error:
                 continue
             self.cpu_s[pid] = times.user + times.system
-            self.roles[pid] = role(p)  # as last sampled: a child names itself once up
+            # as last known: a child names itself once up; an exiting one says nothing
+            self.roles[pid] = role(p) if role(p) != "?" else self.roles.get(pid, "?")
             pss += mem.pss
         self.peak_pss = max(self.peak_pss, pss)
 
@@ -199,6 +200,7 @@ class Watcher:
         self.games: dict[tuple[str, int], Usage] = {}
         self.browser = Usage(0)
         self.serve = Usage(server.pid)
+        self.bench = Usage(os.getpid())  # this process and Playwright's driver
         self.lock = threading.Lock()
         self.stop = threading.Event()
         self.lines: list[str] = []
@@ -224,7 +226,25 @@ class Watcher:
                         if not pids:
                             usage.ended = time.monotonic()
             self.serve.sample([self.server.pid])
-            self.browser.sample(chromium_pids())
+            chromium = chromium_pids()
+            self.browser.sample(chromium)
+            self.bench.sample([os.getpid(), *(p.pid for p in psutil.Process().children()
+                                              if p.pid != self.server.pid
+                                              and p.pid not in chromium)])
+
+
+def renice(pid: int, nice: int) -> None:
+    """Every thread of a process at ``nice`` (Linux's niceness is a thread's own; the
+    threads it starts later inherit it from the one that starts them), and its autogroup:
+    with ``kernel.sched_autogroup_enabled`` each session shares the CPU equally with the
+    others whatever its threads' niceness, and Playwright starts Chromium in a session of
+    its own, so without this the browser takes half of the machine however nice it is."""
+    try:
+        for thread in psutil.Process(pid).threads():
+            os.setpriority(os.PRIO_PROCESS, thread.id, nice)
+        Path(f"/proc/{pid}/autogroup").write_text(str(nice))
+    except (psutil.Error, OSError):
+        pass
 
 
 def chromium_pids() -> list[int]:
@@ -323,10 +343,7 @@ def play(url: str, tokens: dict[str, str], args: argparse.Namespace, ear: BusEar
                 page.wait_for_function("window.clickswarm && clickswarm.study()")
                 page.evaluate(PAGE_PLAYER, {"near": NEAR_M, "apart": APART_M, "hold": HOLD_S})
             for pid in chromium_pids() if args.browser_nice else ():
-                try:  # players' browsers are on their own machines, not the server's
-                    psutil.Process(pid).nice(args.browser_nice)
-                except psutil.Error:
-                    pass
+                renice(pid, args.browser_nice)  # players' browsers are on machines of their own
             deadline = time.monotonic() + args.timeout
             while True:
                 now = status(url)
@@ -391,7 +408,8 @@ def print_rows(rows: list[dict], watcher: Watcher) -> None:
               f"{r['wall_s']:6.1f} {r['collisions']:>4} {r['clicks']:>6} {r['lost']:>4} "
               f"{r['late_pct']:6.1f} {lat[0]} {lat[1]} {r.get('cpu_s', 0):6.1f} "
               f"{r.get('cpu_pct', 0):6.1f} {r.get('pss_mb', 0):7.1f}")
-    for name, usage in (("browser", watcher.browser), ("server", watcher.serve)):
+    for name, usage in (("browser", watcher.browser), ("server", watcher.serve),
+                        ("bench (this process, Playwright's driver)", watcher.bench)):
         f = usage.figures()
         print(f"{name}: cpu {f['cpu_s']} s ({f['cpu_pct']} % of a core over the run), "
               f"peak pss {f['pss_mb']} MB")
