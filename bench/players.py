@@ -391,11 +391,6 @@ def game_rows(final: dict, clicks: dict[str, list[dict]], ear: BusEar,
     return rows
 
 
-def percentile(values: list[float], pct: float) -> float:
-    """The ``pct`` percentile of sorted ``values`` (nearest rank)."""
-    return values[min(len(values) - 1, max(0, round(pct / 100 * len(values) + 0.5) - 1))]
-
-
 def print_rows(rows: list[dict], watcher: Watcher) -> None:
     print(f"{'player':6} {'game':>4} {'config':9} {'done':>4} {'sim s':>6} {'wall s':>6} "
           f"{'coll':>4} {'clicks':>6} {'lost':>4} {'late %':>6} {'p50 ms':>7} {'p99 ms':>7} "
@@ -417,6 +412,11 @@ def print_rows(rows: list[dict], watcher: Watcher) -> None:
     roles = add_roles([*watcher.games.values(), watcher.serve, watcher.browser])
     for name, (cpu, count) in sorted(roles.items(), key=lambda kv: -kv[1][0]):
         print(f"  {name:24} {cpu:8.2f} ({count})")
+
+
+def percentile(values: list[float], pct: float) -> float:
+    """The ``pct`` percentile of sorted ``values`` (nearest rank)."""
+    return values[min(len(values) - 1, max(0, round(pct / 100 * len(values) + 0.5) - 1))]
 
 
 def main() -> int:

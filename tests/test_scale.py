@@ -27,6 +27,16 @@ def test_a_game_process_loads_no_heavy_module(command):
     assert json.loads(out.replace("'", '"')) == []
 
 
+def test_the_fork_server_loads_no_heavy_module():
+    """Every child of a game is forked from a process that imported PRELOAD."""
+    code = ("import importlib, sys; from swarm_launch.launch import PRELOAD; "
+            "[importlib.import_module(m) for m in PRELOAD]; "
+            f"print(sorted({{m.split('.')[0] for m in sys.modules}} & set({HEAVY!r})))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         timeout=60, check=True).stdout
+    assert json.loads(out.replace("'", '"')) == []
+
+
 def test_every_command_is_still_there_without_a_known_one():
     from clickswarm import cli
 
@@ -84,12 +94,19 @@ def test_inbox_order_timeouts_liveliness_and_no_echo(router):
                 got.append(item)
         token.undeclare()
         gone = inbox.get(timeout=5.0)
+        # a change that came before a sample is taken before it, however busy the host
+        token = b.liveliness().declare_token(keys.alive("agent", "r3"))
+        other.put(keys.robot("r2", "pose"), b"after")
+        after = [inbox.get(timeout=5.0), inbox.get(timeout=5.0)]
+        token.undeclare()
         inbox.close()
     data = [p for kind, _, p in got if kind == "data"]
     assert data == [str(i).encode() for i in range(200)], "every pose, in order, and only poses"
     assert [(k, key) for k, key, _ in got if k != "data"] == [
         ("liveliness:put", keys.alive("agent", "r2"))]
     assert gone is not None and gone[:2] == ("liveliness:delete", keys.alive("agent", "r2"))
+    assert [item[:2] if item else None for item in after] == [
+        ("liveliness:put", keys.alive("agent", "r3")), ("data", keys.robot("r2", "pose"))]
 
 
 def test_disk_flusher_reports_after_the_flush_and_folds_requests():
