@@ -15,15 +15,22 @@ KEEP_OUT_M = 2 * ROBOT_RADIUS_M + 0.04  # a robot centre stays this far from ano
 
 def with_obstacles(grid: Grid, centres: list[tuple[float, float]],
                    radius_m: float = KEEP_OUT_M) -> Grid:
-    """The grid with a disc of ``radius_m`` blocked around each centre."""
+    """The grid with a disc of ``radius_m`` blocked around each centre (cell centres
+    closer than ``radius_m``; each disc worked out on the cells of its own box only)."""
     if not centres:
         return grid
     ny, nx = grid.free.shape
-    xs = (np.arange(nx) + 0.5) * grid.resolution_m
-    ys = (np.arange(ny) + 0.5) * grid.resolution_m
+    res = grid.resolution_m
+    xs = (np.arange(nx) + 0.5) * res
+    ys = (np.arange(ny) + 0.5) * res
     free = grid.free.copy()
-    for cx, cy in centres:
-        free &= ((xs[None, :] - cx) ** 2 + (ys[:, None] - cy) ** 2) >= radius_m ** 2
+    for cx, cy in centres:  # a cell a whole cell beyond the box is farther than radius_m
+        x0, x1 = max(0, math.floor((cx - radius_m) / res) - 1), math.ceil((cx + radius_m) / res) + 1
+        y0, y1 = max(0, math.floor((cy - radius_m) / res) - 1), math.ceil((cy + radius_m) / res) + 1
+        if x0 >= nx or y0 >= ny or x1 <= 0 or y1 <= 0:
+            continue
+        free[y0:y1, x0:x1] &= ((xs[None, x0:x1] - cx) ** 2
+                               + (ys[y0:y1, None] - cy) ** 2) >= radius_m ** 2
     return Grid(grid.resolution_m, free)
 
 
