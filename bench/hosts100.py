@@ -14,6 +14,9 @@ and for the world and the routers. Needs root and iproute2; every namespace and
 process it made is removed on exit, Ctrl-C and SIGTERM included.
 
     sudo python bench/hosts100.py [--robots 100] [--hosts 4] [--speed 1] [--json FILE]
+    clickswarm make-game --robots 100 --rooms 14x10 --points-per-robot 20 --seed 1 \
+        --out g100.toml  # every robot has 20 points: 129 sim s
+    sudo python bench/hosts100.py --config g100.toml --speed 0.25 --max-sim-time 250
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import zenoh  # noqa: E402
 
 from swarm import bus  # noqa: E402
-from swarm.arena import load_game  # noqa: E402
+from swarm.arena import ConfigError, load_game  # noqa: E402
 from swarm.netns import PORT, Hosts, ready_for_hosts  # noqa: E402
 
 HOST_NAMES = "abcdefgh"
@@ -241,7 +244,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         try:
             result = run(args, Path(tmp))
-        except (TimeoutError, RuntimeError, subprocess.SubprocessError) as exc:
+        except (ConfigError, TimeoutError, RuntimeError, subprocess.SubprocessError) as exc:
             print(f"hosts bench failed: {exc}", file=sys.stderr)
             return 1
         except KeyboardInterrupt:  # namespaces and processes are gone already

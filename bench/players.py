@@ -25,7 +25,7 @@ it arrives. Printed per game:
 and the same for the browser (every Chromium process) and the server over the run,
 then the CPU of every process sampled by what it is (play, world, agent, record, the
 server, Chromium's browser, renderers and GPU process), where the machine's time goes.
-On this 2-core machine (the browser on it too), 4 players meet every goal; see docs/serve.md.
+On this 2-core machine (the browser on it too), 4 players meet every goal (docs/scale.md).
 
     python bench/players.py [--players 2] [--games 2] [--configs intersect,close]
                             [--speed 1] [--browser-nice 0] [--json FILE]
