@@ -321,7 +321,9 @@ def test_two_players_at_once_each_recorded_and_mined(server: Server, browser) ->
 
 
 @needs_chromium
-@pytest.mark.parametrize("server", [["--max-games", "1", "--max-sim-time", "8"]], indirect=True)
+# bob's game must still run when his page comes back: intersect's mission (about 15 sim s),
+# not an 8-s game, which a fresh clone's busy suite once ended before the new page was up
+@pytest.mark.parametrize("server", [["--max-games", "1", "--max-sim-time", "30"]], indirect=True)
 def test_the_second_player_waits_in_the_queue_and_comes_back_to_their_game(
         server: Server, browser) -> None:
     alice, bob = (open_page(browser, server.page_url(name)) for name in TOKENS)
