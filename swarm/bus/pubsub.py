@@ -127,7 +127,7 @@ class Inbox:
             self._liveliness.append(channel)
             self._handles.append(channel)
             self._handles.append(self.session.liveliness().declare_subscriber(
-                key_expr, lambda _sample: self._wake()))
+                key_expr, lambda _sample: self._wake(), history=True))
             return
         wanted = zenoh.KeyExpr(key_expr)
         if not self._prefix.includes(wanted) and "@" in key_expr:
