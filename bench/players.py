@@ -133,7 +133,8 @@ class Usage:
                 continue
             self.cpu_s[pid] = times.user + times.system
             # as last known: a child names itself once up; an exiting one says nothing
-            self.roles[pid] = role(p) if role(p) != "?" else self.roles.get(pid, "?")
+            if (what := role(p)) != "?" or pid not in self.roles:
+                self.roles[pid] = what
             pss += mem.pss
         self.peak_pss = max(self.peak_pss, pss)
 

@@ -18,23 +18,24 @@ from swarm.localhost import wait_for
 HEAVY = ("cv2", "matplotlib", "sklearn", "rerun", "aiohttp")
 
 
+def heavy_modules_after(code: str, *argv: str) -> list[str]:
+    """The heavy modules a fresh interpreter has loaded once it ran ``code``."""
+    code += f"; print(sorted({{m.split('.')[0] for m in sys.modules}} & set({HEAVY!r})))"
+    out = subprocess.run([sys.executable, "-c", code, *argv], capture_output=True, text=True,
+                         timeout=60, check=True).stdout
+    return json.loads(out.replace("'", '"'))
+
+
 @pytest.mark.parametrize("command", ["agent", "world", "router"])
 def test_a_game_process_loads_no_heavy_module(command):
-    code = ("import sys; from clickswarm import cli; cli.build_parser(sys.argv[1]); "
-            f"print(sorted({{m.split('.')[0] for m in sys.modules}} & set({HEAVY!r})))")
-    out = subprocess.run([sys.executable, "-c", code, command], capture_output=True, text=True,
-                         timeout=60, check=True).stdout
-    assert json.loads(out.replace("'", '"')) == []
+    assert heavy_modules_after("import sys; from clickswarm import cli; "
+                               "cli.build_parser(sys.argv[1])", command) == []
 
 
 def test_the_fork_server_loads_no_heavy_module():
     """Every child of a game is forked from a process that imported PRELOAD."""
-    code = ("import importlib, sys; from swarm_launch.launch import PRELOAD; "
-            "[importlib.import_module(m) for m in PRELOAD]; "
-            f"print(sorted({{m.split('.')[0] for m in sys.modules}} & set({HEAVY!r})))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=60, check=True).stdout
-    assert json.loads(out.replace("'", '"')) == []
+    assert heavy_modules_after("import importlib, sys; from swarm_launch.launch import "
+                               "PRELOAD; [importlib.import_module(m) for m in PRELOAD]") == []
 
 
 def test_every_command_is_still_there_without_a_known_one():
