@@ -181,9 +181,11 @@ def correct_one_game(page, config: str) -> str:
     """Pause a robot the tree lets go (a correction), let it go once its pause shows,
     and watch the game to its end; the robot clicked."""
     page.wait_for_function(STARTED, arg=config, timeout=60_000)
-    robot = page.evaluate("clickswarm.game.hello.robots.find(id => "
-                          "clickswarm.game.states[id].mode === 'moving')")
-    assert robot, "no robot moving at the start"
+    # a robot's first state may still be idle (its agent has not had a tick yet)
+    robot = page.wait_for_function(
+        "clickswarm.game.hello.robots.find(id => clickswarm.game.states[id].mode === "
+        "'moving') || (clickswarm.game.over && 'none moved')", timeout=20_000).json_value()
+    assert robot != "none moved", "the game ended before a robot moved"
     xy = page.evaluate(f"clickswarm.robotClientXY('{robot}')")
     page.mouse.click(xy["x"], xy["y"])
     page.wait_for_function(MODE, arg=[robot, "paused"], timeout=20_000)

@@ -450,7 +450,11 @@ def make_app(room_of: Callable[[web.Request], Room], rooms: Callable[[], Iterabl
 
     async def close_pages(app: web.Application) -> None:
         # on shutdown, before the server waits for the requests still open (a page's
-        # socket is one until it closes)
+        # socket is one until it closes); a last round first, so that what came since the
+        # pump's last one (the game's end, when play stops the console after the world)
+        # reaches the pages before their sockets close
+        for room in list(rooms()):
+            await room.round()
         await asyncio.gather(*(ws.close() for room in rooms() for ws in list(room.sockets)),
                              return_exceptions=True)
 
