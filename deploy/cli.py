@@ -10,8 +10,9 @@ from swarm import commandline
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p = commandline.add_command(
-        subparsers, "deploy", summary="export a mined policy as dependency-free code",
-        description="""
+        subparsers, "deploy", """
+            export a mined policy as dependency-free code
+
             Write the mined decision tree as nested if/else code (Python or C) or as a minimal
             JSON policy, and print its footprint.""",
         examples=["clickswarm deploy mined/policy.json --lang c --out policy.c",

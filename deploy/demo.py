@@ -246,8 +246,9 @@ def run_demo(out: Path, plan: DemoPlan) -> int:
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p = commandline.add_command(
-        subparsers, "demo", summary="from nothing: train, mine, deploy and compare (make demo)",
-        description="""
+        subparsers, "demo", """
+            from nothing: train, mine, deploy and compare (make demo)
+
             Play training games with two scripted players, mine one policy each, deploy the
             first as JSON/Python/C, compare fixed, mined, one-of-each, ttc and the first player
             over A, C, D, intersect and close on unseen seeds, measure each player's fidelity to

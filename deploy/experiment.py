@@ -301,8 +301,9 @@ def parse_number(flag: str, text: str, kind: type = int, minimum: float | None =
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p = commandline.add_command(
         subparsers, "experiment",
-        summary="compare policies over many lockstep games (Tables 2-3, Figs. 4, 6)",
-        description="""
+        """
+            compare policies over many lockstep games (Tables 2-3, Figs. 4, 6)
+
             Run every condition on every configuration for --games seeds, in lockstep with one
             process per robot, and write games.jsonl (each game as it ends), games.csv,
             games.json, tables.md, comparison.png, trajectories_<config>.png, sweep_*.png and

@@ -233,9 +233,10 @@ def _command(args: argparse.Namespace) -> int:
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     p = commandline.add_command(
-        sub, "learn", summary="the correction loop (DAgger): a scripted player corrects the "
-        "tree mined from it, round by round",
-        description="""
+        sub, "learn", """
+            the correction loop (DAgger): a scripted player corrects the tree mined from it,
+            round by round
+
             DAgger with a scripted expert: round 1 is free play, recorded; after each round the
             tree is mined from all of the player's games so far, and the next round runs that
             tree while the player corrects it (pauses it would make, releases of robots it would

@@ -12,8 +12,9 @@ from swarm import commandline
 
 def add_commands(subparsers: argparse._SubParsersAction) -> None:
     p = commandline.add_command(
-        subparsers, "mine", summary="mine recorded games into a decision-tree policy",
-        description="""
+        subparsers, "mine", """
+            mine recorded games into a decision-tree policy
+
             Rebuild every tick of the recorded games, make the balanced state vectors, train a
             C4.5 (WEKA J48) decision tree and write policy.json, report.md, range.png and
             train.arff into --out.""",

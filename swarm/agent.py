@@ -672,8 +672,9 @@ def main(options: AgentOptions, bus_options: bus.BusOptions,
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     p = commandline.add_command(
-        sub, "agent", summary="run one robot (simulated or a ROS 2 base) in a game",
-        description="""
+        sub, "agent", """
+            run one robot (simulated or a ROS 2 base) in a game
+
             One robot, one process: each tick it takes the world's tick, lets its
             collision-avoidance policy decide go or pause, drives toward its next waypoint and
             publishes its state; between games it bids for interest points. It drives a

@@ -82,8 +82,9 @@ def list_bus(options: bus.BusOptions, duration_s: float, as_json: bool) -> int:
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     p = commandline.add_command(
-        sub, "echo", summary="print the messages on keys matching KEY_EXPR",
-        description="""
+        sub, "echo", """
+            print the messages on keys matching KEY_EXPR
+
             Print every message whose key matches KEY_EXPR, decoded, one a line, as ros2 topic
             echo does; until Ctrl-C, --count or --duration.""",
         examples=["clickswarm echo 'robot/*/state' --connect tcp/127.0.0.1:7447",
@@ -98,8 +99,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float, metavar="S", help="stop after S s")
     bus.add_bus_arguments(p)
     p = commandline.add_command(
-        sub, "list", summary="show who is alive and which keys carry traffic",
-        description="""
+        sub, "list", """
+            show who is alive and which keys carry traffic
+
             List the processes alive on the bus (their liveliness tokens) and the keys that
             carried messages in a short window, with counts and rates.""",
         examples=["clickswarm list --connect tcp/127.0.0.1:7447",

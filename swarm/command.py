@@ -298,8 +298,9 @@ def run(args: argparse.Namespace) -> int:
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     p = commandline.add_command(
-        sub, "cmd", summary="pause, resume or set the policy of robots in a running game",
-        description=f"""
+        sub, "cmd", f"""
+            pause, resume or set the policy of robots in a running game
+
             Send the web console's commands to a running game from a shell (cmd pause r1,
             cmd resume all, cmd set-policy r2 ttc) and wait until each robot's state shows it
             (exit 0), or {WAIT_S:g} s (exit 1).""",

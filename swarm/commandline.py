@@ -128,14 +128,18 @@ def show_default(action: argparse.Action, default: Any) -> None:
     setattr(action, SHOWN_DEFAULT, default)
 
 
-def add_command(sub: argparse._SubParsersAction, name: str, *, summary: str, description: str,
+def add_command(sub: argparse._SubParsersAction, name: str, text: str, *,
                 examples: Sequence[str], func: Callable[[argparse.Namespace], int | None],
                 **parser_args: Any) -> argparse.ArgumentParser:
-    """Subcommand ``name``: ``summary`` its line in ``clickswarm --help``, ``description``
-    (a paragraph, indented as a docstring is) the top of its own help, ``examples`` (a
-    command line each) its end; ``func(args)`` runs it and returns the exit status."""
+    """Subcommand ``name``, told as a docstring is (indented alike): ``text``'s first
+    paragraph its line in ``clickswarm --help``, the rest the top of its own help;
+    ``examples`` (a command line each) its end; ``func(args)`` runs it and returns the
+    exit status."""
+    summary, _, description = inspect.cleandoc(text).partition("\n\n")
+    if not description:
+        raise ValueError(f"command {name}: its text has no paragraph after the summary")
     parser: argparse.ArgumentParser = sub.add_parser(
-        name, help=summary, description=inspect.cleandoc(description),
+        name, help=" ".join(summary.split()), description=description,
         epilog="examples:\n" + "\n".join(f"  {line}" for line in examples),
         formatter_class=HelpFormatter, **parser_args)
     parser.set_defaults(func=func)

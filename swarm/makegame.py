@@ -255,8 +255,9 @@ def main(robots: int, rooms: str, points_per_robot: int, seed: int, out: Path | 
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     p = commandline.add_command(
-        sub, "make-game", summary="write a game of N robots in a grid of the paper's rooms",
-        description="""
+        sub, "make-game", """
+            write a game of N robots in a grid of the paper's rooms
+
             Write a game (and its arena, FILE-arena.toml next to it): COLSxROWS rooms of 1.6 m
             joined by 0.5 m doorways, N robots and K interest points per robot spread over them,
             the same for the same seed. Play it with --config FILE.toml.""",

@@ -239,9 +239,9 @@ def _export(args: argparse.Namespace) -> int:
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     p = commandline.add_command(
-        sub, "export", summary="write a recording as a ROS 2 bag (MCAP) for ros2 bag, "
-        "Foxglove and rosbags",
-        description="""
+        sub, "export", """
+            write a recording as a ROS 2 bag (MCAP) for ros2 bag, Foxglove and rosbags
+
             Write a clickswarm recording as a ROS 2 MCAP bag: poses as
             geometry_msgs/PoseStamped, paths as nav_msgs/Path, the clock as rosgraph_msgs/Clock,
             everything else as JSON in std_msgs/String, stamped with world (sim) time.""",

@@ -210,9 +210,9 @@ def main(options: RobotOptions, bus_options: bus.BusOptions,
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     p = commandline.add_command(
-        sub, "ros2-robot", summary="a stand-in ROS 2 base: Twist on cmd_vel in, Odometry on "
-        "odom out",
-        description="""
+        sub, "ros2-robot", """
+            a stand-in ROS 2 base: Twist on cmd_vel in, Odometry on odom out
+
             A differential-drive base that speaks only the ROS 2 wire, as a TurtleBot's driver
             does: it takes commands of one type (--cmd-type) on --cmd-topic, follows them under
             acceleration limits, publishes nav_msgs/Odometry on --odom-topic at 30 Hz and stops

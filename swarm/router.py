@@ -30,8 +30,9 @@ def main(options: bus.BusOptions, stop: threading.Event | None = None) -> int:
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     p = commandline.add_command(
-        sub, "router", summary="run a zenoh router for the team",
-        description=f"""
+        sub, "router", f"""
+            run a zenoh router for the team
+
             A zenoh router (multicast scouting off) that the other processes of a game connect
             to as clients; it listens on {bus.DEFAULT_ENDPOINT} unless --listen says otherwise
             (tcp/0.0.0.0:7447 serves other hosts) and runs until Ctrl-C or SIGTERM. clickswarm

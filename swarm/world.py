@@ -609,8 +609,9 @@ def main(options: WorldOptions, bus_options: bus.BusOptions,
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     p = commandline.add_command(
-        sub, "world", summary="run the clock, auctioneer and referee of a game",
-        description="""
+        sub, "world", """
+            run the clock, auctioneer and referee of a game
+
             The game's clock (lockstep: tick k goes out once every agent reported tick k-1;
             realtime: at wall rate), the auction of the interest points and the referee
             (collisions, points visited, mission complete); it prints the summary when the game

@@ -627,8 +627,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     flag not given is not in the parsed arguments, so a team file's key stands unless
     the command line gives the flag."""
     p = commandline.add_command(
-        sub, "play", summary="run one game: router, world and one process per robot",
-        description="""
+        sub, "play", """
+            run one game: router, world and one process per robot
+
             Start one game as separate processes, as ros2 launch does: the world (the game's
             zenoh router too), one agent per robot and, if asked, the tracker, an operator and
             the recorder. Every flag is checked before any process starts; then play says where

@@ -656,8 +656,9 @@ def _serve_command(args: argparse.Namespace) -> int:
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     p = commandline.add_command(
-        sub, "serve", summary="one web server for many players' studies at once",
-        description="""
+        sub, "serve", """
+            one web server for many players' studies at once
+
             Serve the console to every player of a players file at once: each opens
             /?token=TOKEN and plays a study's series (start button per game), recorded to
             OUT/PLAYER/<config>-<k>.rrd and mined into OUT/PLAYER/report.md at the end. At

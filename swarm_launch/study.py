@@ -492,8 +492,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     from swarm_launch.launch import add_join_arguments
 
     p = commandline.add_command(
-        sub, "study", summary="a person's series of console games, recorded and mined",
-        description="""
+        sub, "study", """
+            a person's series of console games, recorded and mined
+
             Play a series of realtime games in the web console as PLAYER (one start button per
             game), record each to OUT/PLAYER/<config>-<k>.rrd, then mine them (mine
             --by-operator) into OUT/PLAYER/report.md. With --assist, after each game the

@@ -216,8 +216,9 @@ def run_calibration(source_spec: str, grid_name: str, world: str | None, out: st
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     p = commandline.add_command(
-        sub, "tracker", summary="camera-grid tracker: frames -> robot poses on the bus",
-        description="""
+        sub, "tracker", """
+            camera-grid tracker: frames -> robot poses on the bus
+
             Track the robots' ArUco markers in the camera grid and publish their poses (source
             'tracker'), one set a tick. 'clickswarm tracker calibrate' fits the cameras' poses
             to reference floor markers and writes a grid file.""",
@@ -240,8 +241,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
     modes = p.add_subparsers(dest="tracker_mode", metavar="MODE",
                              help="without one: track; calibrate: fit the cameras' poses")
     c = commandline.add_command(
-        modes, "calibrate", summary="fit camera poses to reference floor markers",
-        description="""
+        modes, "calibrate", """
+            fit camera poses to reference floor markers
+
             Estimate each camera's pose from frames showing the grid file's [[reference]] floor
             markers (solvePnP); intrinsics are kept. Writes a grid file.""",
         examples=["clickswarm tracker calibrate --world-grid perturbed:1 --out grid.toml",

@@ -12,8 +12,9 @@ from swarm_operator.personas import PERSONAS
 def add_commands(sub: argparse._SubParsersAction) -> None:
     personas = "; ".join(f"scripted:{p.name}: {p.description}" for p in PERSONAS.values())
     p = commandline.add_command(
-        sub, "operator", summary="the web console a person plays in, or a scripted player",
-        description=f"""
+        sub, "operator", f"""
+            the web console a person plays in, or a scripted player
+
             Serve the web console (without --scripted) or play a scripted operator.
             Personas: {personas}.""",
         examples=["clickswarm operator --config A --port 8080",

@@ -513,8 +513,9 @@ def _loop(inbox: bus.Inbox, recorder: Recorder | JournalTaker, stop: threading.E
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     p = commandline.add_command(
-        sub, "record", summary="record the session to a rerun .rrd file",
-        description="""
+        sub, "record", """
+            record the session to a rerun .rrd file
+
             Record every message of a game's session (and who is up, from the liveliness
             tokens) to a rerun .rrd file, with the arena and the robots drawn for the rerun
             viewer; in lockstep the world waits for it, so a recorder killed at any moment

@@ -122,8 +122,9 @@ def _replay(args: argparse.Namespace) -> int:
 
 def add_commands(sub: argparse._SubParsersAction) -> None:
     p = commandline.add_command(
-        sub, "inspect", summary="summarize a recording",
-        description="""
+        sub, "inspect", """
+            summarize a recording
+
             Read a recording's bus messages back (as the miner does) and print what the game
             was: robots, sim duration, messages per key, commands, pauses, collisions, events.""",
         examples=["clickswarm inspect game.rrd"], func=_inspect)
@@ -131,8 +132,9 @@ def add_commands(sub: argparse._SubParsersAction) -> None:
                    "--record)")
 
     p = commandline.add_command(
-        sub, "replay", summary="open the rerun viewer on a recording",
-        description="""
+        sub, "replay", """
+            open the rerun viewer on a recording
+
             Open rerun's viewer on a recording; with --web, serve rerun's web viewer on
             127.0.0.1 instead, for a host without a screen.""",
         examples=["clickswarm replay game.rrd", "clickswarm replay game.rrd --web"],
