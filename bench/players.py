@@ -422,11 +422,14 @@ def percentile(values: list[float], pct: float) -> float:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--players", type=int, default=2)
-    parser.add_argument("--games", type=int, default=2)
-    parser.add_argument("--configs", default="intersect,close")
-    parser.add_argument("--speed", type=float, default=1.0)
-    parser.add_argument("--max-sim-time", type=float, default=120.0)
+    parser.add_argument("--players", type=int, default=2,
+                        help="made-up players, all playing at once, a page each")
+    parser.add_argument("--games", type=int, default=2, help="games in each one's series")
+    parser.add_argument("--configs", default="intersect,close",
+                        help="the series' configurations, in turn")
+    parser.add_argument("--speed", type=float, default=1.0, help="the games' realtime speed")
+    parser.add_argument("--max-sim-time", type=float, default=120.0,
+                        help="a game's end, sim s, if its mission is not complete before")
     parser.add_argument("--timeout", type=float, default=600.0, help="wall s for the series")
     parser.add_argument("--browser-nice", type=int, default=0, metavar="N",
                         help="run Chromium at niceness N (19: the server's CPU goes to the "

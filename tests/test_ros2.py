@@ -467,19 +467,27 @@ def test_topic_names_are_relative_to_the_namespace_or_absolute() -> None:
         "tb1/base_link")
 
 
+@pytest.mark.parametrize(("field", "value"), [
+    ("cmd_topic", "cmd vel"), ("cmd_topic", "diff_drive_controller//cmd_vel"),
+    ("cmd_topic", "cmd_vel/"), ("cmd_topic", "~/cmd_vel"),
+    ("odom_topic", "2odom"), ("odom_topic", ""),
+])
+def test_a_bad_topic_name_is_named(field: str, value: str) -> None:
+    flag = "--" + field.replace("_", "-")
+    assert_refused({field: value}, f"{flag} {value!r}: expected a ROS topic name")
+
+
 @pytest.mark.parametrize(("field", "value", "said"), [
-    ("cmd_topic", "cmd vel", "--cmd-topic 'cmd vel': expected a ROS topic name"),
-    ("cmd_topic", "diff_drive_controller//cmd_vel", "--cmd-topic 'diff_drive_controller//"),
-    ("cmd_topic", "cmd_vel/", "--cmd-topic 'cmd_vel/': expected a ROS topic name"),
-    ("cmd_topic", "~/cmd_vel", "--cmd-topic '~/cmd_vel': expected a ROS topic name"),
-    ("odom_topic", "2odom", "--odom-topic '2odom': expected a ROS topic name"),
-    ("odom_topic", "", "--odom-topic '': expected a ROS topic name"),
     ("odom_topic", "/tb1/cmd_vel", "both are /tb1/cmd_vel; expected two topics"),
     ("cmd_type", "stamped", "--cmd-type stamped: expected one of auto, twist, twist_stamped"),
     ("cmd_frame", "/base_link", "--cmd-frame '/base_link': expected a frame id"),
 ])
-def test_a_bad_topic_type_or_frame_is_named(field: str, value: str, said: str) -> None:
-    kwargs: dict[str, Any] = {field: value}
+def test_a_bad_topic_pair_type_or_frame_is_named(field: str, value: str, said: str) -> None:
+    assert_refused({field: value}, said)
+
+
+def assert_refused(kwargs: dict[str, Any], said: str) -> None:
+    """A ROS 2 agent's options with ``kwargs`` are refused in one line that says ``said``."""
     with pytest.raises(ValueError) as err:
         AgentOptions("r1", drive="ros2:/tb1", pose_source="odom", **kwargs)
     assert said in str(err.value) and "\n" not in str(err.value)
