@@ -263,10 +263,11 @@ class Listener:
         self.lock = threading.Lock()
         self.inbox = bus.Inbox(session)
         self.wanted = [zenoh.KeyExpr(keys(s)) for s in suffixes]
-        for s in suffixes:
-            self.inbox.subscribe(keys(s))
+        self.subscribed = [keys(s) for s in suffixes]
         if any(s.endswith(("/pose", "/truth")) for s in suffixes):
-            self.inbox.subscribe(keys.robot("*", "state"))
+            self.subscribed.append(keys.robot("*", "state"))
+        for key in self.subscribed:
+            self.inbox.subscribe(key)
         self.keys = keys
         self.stop = threading.Event()
         self.thread = threading.Thread(target=self._run, daemon=True)
@@ -286,6 +287,20 @@ class Listener:
                 for key, m in [(rel, msg), *messages.poses_of(rel, msg)]:
                     if any(w.intersects(self.keys(key)) for w in self.wanted):
                         self.items.append((t, key, m))
+
+    def wait_subscribed(self, router: str, timeout_s: float = 10.0) -> None:
+        """Until each of its subscriptions has reached ``router``: a publisher of another
+        session there, on a key each covers, matches it; what the router's clients put
+        from now on, it hears."""
+        from swarm import bus
+
+        with bus.open_session(bus.BusOptions(connect=(router,))) as probe:
+            for key in self.subscribed:
+                concrete = "/".join("probe" if c in ("*", "**") else c
+                                    for c in key.split("/"))
+                publisher = probe.declare_publisher(concrete)
+                wait_matched(publisher, timeout_s)
+                publisher.undeclare()
 
     def timed(self, cls) -> list[tuple[float, object]]:
         with self.lock:

@@ -279,7 +279,7 @@ def test_fixed_meeting_on_the_bus_lower_cost_moves_first(router):
     keys = bus.Keys()
     with bus.open_session(bus.BusOptions(connect=(router,))) as session:
         listen = Listener(session, keys, ["robot/*/row", "robot/*/pose"])
-        time.sleep(0.3)
+        listen.wait_subscribed(router)
         s = game(config="intersect", policy="fixed", seed=3, connect=router)
         listen.close()
     assert s["collisions"] == 0
@@ -329,7 +329,7 @@ def test_set_policy_command_swaps_next_tick(router):
                     return
                 time.sleep(0.001)
 
-        time.sleep(0.3)
+        listen.wait_subscribed(router)
         t = threading.Thread(target=swap)
         t.start()
         s = game(config="A", policy="none", seed=1, connect=router, mode="realtime",

@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import clickswarm, stop_process
+from conftest import Listener, clickswarm, stop_process
 
 from swarm import bus
 from swarm import messages as m
@@ -293,12 +293,17 @@ def test_sigterm_finalizes_and_a_missing_viewer_does_not_block(router: str,
             # nicer than the game's processes, whose work comes first
             assert os.getpriority(os.PRIO_PROCESS, proc.pid) == \
                 min(19, os.getpriority(os.PRIO_PROCESS, 0) + NICE)
+            listen = Listener(session, keys, [recorder.STATUS_KEY])
+            listen.wait_subscribed(router)
             pubs = bus.Publishers(session)
             ticks = [m.Tick(seq=k, t_s=k * 0.05, dt_s=0.05, mode="realtime") for k in range(100)]
             for tick in ticks:
                 pubs.put(keys.clock, m.encode(tick))
                 time.sleep(0.002)
-            time.sleep(0.3)
+            # SIGTERM once the recorder has them all: it said so (its status)
+            wait_for(lambda: any(s.seq == ticks[-1].seq for s in listen.of(m.RecorderStatus)),
+                     30, "the recorder did not report the last tick")
+            listen.close()
             proc.send_signal(signal.SIGTERM)
             assert proc.wait(timeout=30) == 0
     finally:
