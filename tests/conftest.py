@@ -244,6 +244,23 @@ def launch_chromium(playwright, *extra_args: str):
                                       args=[*CHROMIUM_ARGS, *extra_args])
 
 
+def click_robot(page, robot: str, attempts: int = 5) -> None:
+    """Click where the console draws ``robot`` until the page's own hit test picks it.
+
+    The robot moves between reading where it is and the click landing; on a loaded host
+    that can be past its reach, and the click hits nothing (nothing is sent). A click that
+    picks another robot has sent that robot a command: that fails at once."""
+    for _ in range(attempts):
+        page.evaluate("clickswarm.game.selected = null")
+        xy = page.evaluate(f"clickswarm.robotClientXY('{robot}')")
+        page.mouse.click(xy["x"], xy["y"])
+        picked = page.evaluate("clickswarm.game.selected")
+        if picked == robot:
+            return
+        assert picked is None, f"a click at {robot} picked {picked}"
+    raise AssertionError(f"{attempts} clicks at {robot} all missed it")
+
+
 def pid_alive(pid: int) -> bool:
     """The process runs (a zombie is gone for our purposes)."""
     return status(pid) not in ("gone", psutil.STATUS_ZOMBIE)

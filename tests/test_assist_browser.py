@@ -21,13 +21,12 @@ import time
 from pathlib import Path
 
 import pytest
-from conftest import free_port, needs_chromium, pid_alive
+from conftest import click_robot, free_port, needs_chromium, pid_alive
 from test_study_browser import (
     APART_M,
     HOLD_MAX_S,
     NEAR_M,
     SNAPSHOT,
-    click,
     closest_pair,
     study_in_chromium,
 )
@@ -158,19 +157,19 @@ def play_free(page, config: str, timeout_s: float = 60.0) -> int:
         d, a, b = closest_pair(snap["poses"])
         modes = snap["modes"]
         if first is None and d < NEAR_M and d < last_d and modes.get(a) == "moving":
-            click(page, a)
+            click_robot(page, a)
             clicks, first, since = clicks + 1, a, time.monotonic()
         elif first is not None and second is None and modes.get(first) == "paused":
             second = b if first == a else a
             if modes.get(second) == "moving":
-                click(page, second)
+                click_robot(page, second)
                 clicks += 1
         elif second is not None and modes.get(second) == "paused" and clicks == 2:
-            click(page, second)
+            click_robot(page, second)
             clicks += 1
         elif clicks == 3 and (d > APART_M and d > last_d
                               or time.monotonic() - since > HOLD_MAX_S):
-            click(page, first)
+            click_robot(page, first)
             clicks += 1
         last_d = d
         page.wait_for_timeout(40)
@@ -186,11 +185,9 @@ def correct_one_game(page, config: str) -> str:
         "clickswarm.game.hello.robots.find(id => clickswarm.game.states[id].mode === "
         "'moving') || (clickswarm.game.over && 'none moved')", timeout=20_000).json_value()
     assert robot != "none moved", "the game ended before a robot moved"
-    xy = page.evaluate(f"clickswarm.robotClientXY('{robot}')")
-    page.mouse.click(xy["x"], xy["y"])
+    click_robot(page, robot)
     page.wait_for_function(MODE, arg=[robot, "paused"], timeout=20_000)
-    xy = page.evaluate(f"clickswarm.robotClientXY('{robot}')")
-    page.mouse.click(xy["x"], xy["y"])
+    click_robot(page, robot)
     page.wait_for_function("clickswarm.game.over", timeout=60_000)
     return robot
 

@@ -21,7 +21,14 @@ import threading
 from pathlib import Path
 
 import pytest
-from conftest import free_port, launch_chromium, needs_chromium, stop_process, wait_port
+from conftest import (
+    click_robot,
+    free_port,
+    launch_chromium,
+    needs_chromium,
+    stop_process,
+    wait_port,
+)
 
 from swarm import bus
 from swarm.localhost import wait_for
@@ -119,8 +126,7 @@ def test_console_in_chromium(router: str, tmp_path: Path) -> None:
 def _play(page, seen: Observer) -> None:
     if PICTURES:  # r2 paused where it starts stands in r1's way: a collision in the picture
         page.wait_for_function(f"({APART})('r1', 'r2', 0.45)", timeout=10_000)
-    xy = page.evaluate("clickswarm.robotClientXY('r2')")
-    page.mouse.click(xy["x"], xy["y"])
+    click_robot(page, "r2")
     toggle = seen.wait_for(lambda: [c for k, c in seen.commands
                                     if k == "robot/r2/cmd" and c.op == "toggle"])
     assert toggle, "no toggle Command for r2 on the bus"
@@ -158,7 +164,7 @@ def _play(page, seen: Observer) -> None:
     picture = PICTURES
     if picture:
         page.wait_for_timeout(4000)  # let the team spread out for the guide's picture
-    page.mouse.click(*_at(page, "r2"))  # and pause r2 again
+    click_robot(page, "r2")  # and pause r2 again
     page.wait_for_function("clickswarm.game.states.r2.mode === 'paused'", timeout=5000)
     page.wait_for_function(DRAWN, arg=["r2", PALETTE[1]], timeout=5000)
     page.wait_for_function(f"({PANEL})().r2 === 'paused'", timeout=5000)
@@ -206,11 +212,6 @@ PANEL = """() => Object.fromEntries(Array.from(document.querySelectorAll("#robot
   .map(tr => [tr.cells[0].textContent, tr.cells[1].textContent.split(" ")[0]]))"""
 
 
-def _at(page, robot: str) -> tuple[float, float]:
-    xy = page.evaluate(f"clickswarm.robotClientXY('{robot}')")
-    return xy["x"], xy["y"]
-
-
 def test_a_whole_game_of_a_played_in_the_console() -> None:
     """``play --config A --operator web``: a page clicks r1 (pause, resume) once it is
     clear of the others, and watches the game to its end: the page's last view agrees
@@ -220,7 +221,7 @@ def test_a_whole_game_of_a_played_in_the_console() -> None:
 
     port = free_port()
     proc = subprocess.Popen([sys.executable, "-m", "clickswarm", "play", "--config", "A",
-                             "--operator", "web", "--port", str(port), "--speed", "4"],
+                             "--operator", "web", "--port", str(port), "--speed", "2"],
                             env=ENV, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         with sync_playwright() as p:
@@ -233,11 +234,13 @@ def test_a_whole_game_of_a_played_in_the_console() -> None:
                                        "Object.keys(clickswarm.game.states).length === 3",
                                        timeout=20_000)
                 page.wait_for_function(f"({APART})('r1', 'r2', 0.45) && "
-                                       f"({APART})('r1', 'r3', 0.45)", timeout=20_000)
-                page.mouse.click(*_at(page, "r1"))
+                                       f"({APART})('r1', 'r3', 0.45) && "
+                                       "clickswarm.game.states.r1.mode === 'moving'",
+                                       timeout=20_000)
+                click_robot(page, "r1")
                 page.wait_for_function("clickswarm.game.states.r1.mode === 'paused'",
                                        timeout=5000)
-                page.mouse.click(*_at(page, "r1"))
+                click_robot(page, "r1")
                 page.wait_for_function("clickswarm.game.states.r1.mode !== 'paused'",
                                        timeout=5000)
                 out, err = proc.communicate(timeout=120)

@@ -21,7 +21,15 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from conftest import Lines, clickswarm, free_port, launch_chromium, needs_chromium, pid_alive
+from conftest import (
+    Lines,
+    click_robot,
+    clickswarm,
+    free_port,
+    launch_chromium,
+    needs_chromium,
+    pid_alive,
+)
 from conftest import stop_process as stop
 
 from swarm.messages import Command
@@ -49,9 +57,6 @@ def closest_pair(poses: dict[str, list[float]]) -> tuple[float, str, str]:
                for b in ids[i + 1:])
 
 
-def click(page, robot: str) -> None:
-    xy = page.evaluate(f"clickswarm.robotClientXY('{robot}')")
-    page.mouse.click(xy["x"], xy["y"])
 
 
 def play_one_game(page, config: str, timeout_s: float = 60.0) -> int:
@@ -70,11 +75,11 @@ def play_one_game(page, config: str, timeout_s: float = 60.0) -> int:
         if len(snap["poses"]) >= 2:
             d, a, _ = closest_pair(snap["poses"])
             if paused is None and d < NEAR_M and d < last_d and snap["modes"].get(a) == "moving":
-                click(page, a)
+                click_robot(page, a)
                 clicks, paused, since = clicks + 1, a, time.monotonic()
             elif paused is not None and (d > APART_M and d > last_d
                                          or time.monotonic() - since > HOLD_MAX_S):
-                click(page, paused)
+                click_robot(page, paused)
                 clicks, paused = clicks + 1, None
             last_d = d
         page.wait_for_timeout(40)
