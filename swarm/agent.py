@@ -215,7 +215,11 @@ class Agent:
         self.policy = policies.make(options.policy)
         self.policy.reset(seed=options.seed)
         self.policy_spec = options.policy
-        self.points: dict[str, Point] = {}
+        # the game's points, known before any announce: a tick's ``assigned`` names them,
+        # and the announce comes on another subscription (another thread), so a tick
+        # that overtook it would leave the robot a tick without its goal, by chance
+        self.points: dict[str, Point] = {p.id: Point(id=p.id, x_m=p.x_m, y_m=p.y_m)
+                                         for p in game.points}
         self.tour: list[str] = []
         self.visited: list[str] = []
         self.goal: str | None = None

@@ -107,6 +107,26 @@ def test_an_agent_decides_by_the_states_of_its_tick_and_counts_stale_ones():
     assert agent.t_s == pytest.approx(0.4)  # another robot's tick is not its own
 
 
+def test_a_tick_ahead_of_the_announce_sets_the_robot_off_all_the_same():
+    """The announce and the awards come on another subscription than the tick, handled on
+    another of the agent's threads: tick 0 may come first. Its ``assigned`` is enough for
+    the robot to set off at tick 0, so a game of pre-assigned points (intersect: no bids
+    hold tick 0 back) is one game however those threads ran."""
+    relay = Relay("intersect")
+    relay.world.robots["r1"].assigned = ["p1"]
+    agent = Agent(AgentOptions("r1", "intersect", policy="fixed"), load_game("intersect"),
+                  KEYS)
+    relay.step(agent, 0)
+    first = [m for _, m in agent.out if isinstance(m, messages.RobotState)]
+    assert [(s.seq, s.mode, s.goal) for s in first] == [(0, "moving", "p1")]
+    announce = messages.Announce(round=0, robots=[], points=[
+        messages.Point(id=p.id, x_m=p.x_m, y_m=p.y_m) for p in agent.game.points])
+    agent.handle("data", KEYS.auction("announce"), messages.encode(announce))
+    agent.handle("data", KEYS.auction("award"), messages.encode(
+        messages.Award(round=0, point="p1", robot="r1", cost_m=0.0)))
+    assert agent.tour == ["p1"] and agent.goal == "p1"  # the late ones change nothing
+
+
 def test_a_window_lasts_until_two_robots_could_come_within_reach_or_one_be_done():
     relay = Relay("D", robots=2)
     world = relay.world
