@@ -31,6 +31,7 @@ import aiohttp
 import pytest
 from conftest import (
     Lines,
+    click_robot,
     clickswarm,
     exit_status_on,
     free_port,
@@ -39,7 +40,7 @@ from conftest import (
     pid_alive,
     stop_process,
 )
-from test_study_browser import APART_M, HOLD_MAX_S, NEAR_M, SNAPSHOT, click, closest_pair
+from test_study_browser import APART_M, HOLD_MAX_S, NEAR_M, SNAPSHOT, closest_pair
 
 from swarm.messages import Command
 from swarm.recording import reader
@@ -234,11 +235,11 @@ class Player:
         d, a, _ = closest_pair(snap["poses"])
         if self.paused is None and d < NEAR_M and d < self.last_d \
                 and snap["modes"].get(a) == "moving":
-            click(self.page, a)
+            click_robot(self.page, a)
             self.clicks, self.paused, self.since = self.clicks + 1, a, time.monotonic()
         elif self.paused is not None and (d > APART_M and d > self.last_d
                                           or time.monotonic() - self.since > HOLD_MAX_S):
-            click(self.page, self.paused)
+            click_robot(self.page, self.paused)
             self.clicks, self.paused = self.clicks + 1, None
         self.last_d = d
 
