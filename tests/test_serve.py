@@ -51,7 +51,10 @@ TOKENS = {"alice": "alice-token-0123456789", "bob": "bob-token-0123456789ab"}
 ADMIN = "admin-token-0123456789"
 GAME = ["--games", "1", "--configs", "intersect", "--speed", "5", "--max-sim-time", "30"]
 CONFIGS = ("intersect", "close")
-SERIES = ["--games", "2", "--configs", ",".join(CONFIGS)]  # over GAME's: two pauses to mine
+# over GAME's: two pauses to mine, and at --speed 2 a page sees the pair close in for
+# 0.6 s of wall time (close: 12 ticks), not 0.24 s: a player stepping two pages on a
+# loaded host missed it at --speed 5 and never clicked
+SERIES = ["--games", "2", "--configs", ",".join(CONFIGS), "--speed", "2"]
 SNAP = ("() => Object.assign((" + SNAPSHOT + ")(), {config: clickswarm.game.hello && "
         "clickswarm.game.hello.config, state: clickswarm.study().state})")
 SENT_TOGGLES = "clickswarm.game.sent.filter((m) => m.command.op === 'toggle').length"
