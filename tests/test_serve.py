@@ -256,10 +256,12 @@ def open_page(browser, url: str):
 
 
 def wait_playing(page, config: str = "intersect", timeout_ms: int = 60_000) -> None:
+    # each part only once the one before holds: a page just loaded has no study and no
+    # hello yet (the server's first messages are on their way)
     page.wait_for_function(
-        f"clickswarm.study().state === 'playing' && clickswarm.game.hello.config === "
-        f"'{config}' && !clickswarm.game.over && "
-        "clickswarm.ready() && clickswarm.game.tick && clickswarm.game.hello.robots.every("
+        "window.clickswarm && clickswarm.study() && clickswarm.study().state === 'playing' "
+        f"&& clickswarm.ready() && clickswarm.game.hello.config === '{config}' && "
+        "!clickswarm.game.over && clickswarm.game.tick && clickswarm.game.hello.robots.every("
         "id => clickswarm.game.states[id])", timeout=timeout_ms)
 
 
