@@ -47,7 +47,7 @@ import numpy as np
 
 from swarm import bus, commandline, policies, ros2
 from swarm.arena import REACHED_M, GameConfig, load_game
-from swarm.auction import Bidder
+from swarm.auction import Bidder, announced
 from swarm.drive import (
     Drive,
     OdomFrame,
@@ -218,8 +218,7 @@ class Agent:
         # the game's points, known before any announce: a tick's ``assigned`` names them,
         # and the announce comes on another subscription (another thread), so a tick
         # that overtook it would leave the robot a tick without its goal, by chance
-        self.points: dict[str, Point] = {p.id: Point(id=p.id, x_m=p.x_m, y_m=p.y_m)
-                                         for p in game.points}
+        self.points: dict[str, Point] = {p.id: announced(p) for p in game.points}
         self.tour: list[str] = []
         self.visited: list[str] = []
         self.goal: str | None = None

@@ -170,7 +170,7 @@ class Auctioneer:
     def allocate(self, points: Sequence[InterestPoint]) -> None:
         """Round 0: every point announced, the pre-assigned ones (test cases) awarded to
         their robots; then the others auctioned."""
-        self.announce(Announce(round=0, points=[_point(p) for p in points], robots=[]))
+        self.announce(Announce(round=0, points=[announced(p) for p in points], robots=[]))
         for p in points:
             if p.robot is not None:
                 self.award(Award(round=0, point=p.id, robot=p.robot, cost_m=0.0))
@@ -178,7 +178,7 @@ class Auctioneer:
 
     def auction(self, points: Sequence[InterestPoint]) -> None:
         """Rounds until every point is awarded, no robot is live or a round has no bids."""
-        left = [_point(p) for p in points]
+        left = [announced(p) for p in points]
         kept: dict[str, Bid] = {}  # bids that stand for the next round, by robot
         while left:
             robots = self.bidders()
@@ -212,5 +212,6 @@ class Auctioneer:
         return all(r in self.bids or r not in live for r in robots)
 
 
-def _point(p: InterestPoint) -> Point:
+def announced(p: InterestPoint) -> Point:
+    """An interest point as an announce lists it (and an agent knows it)."""
     return Point(id=p.id, x_m=p.x_m, y_m=p.y_m)

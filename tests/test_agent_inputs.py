@@ -17,6 +17,7 @@ from conftest import Relay
 from swarm import bus, messages
 from swarm.agent import Agent, AgentOptions
 from swarm.arena import TOP_SPEED_MPS, load_game
+from swarm.auction import announced
 from swarm.mined_tree import MinedTree
 from swarm.policies import Neighbour, Observation, make
 from swarm.policies.mined import MinedPolicy, tree_reach_m
@@ -119,8 +120,8 @@ def test_a_tick_ahead_of_the_announce_sets_the_robot_off_all_the_same():
     relay.step(agent, 0)
     first = [m for _, m in agent.out if isinstance(m, messages.RobotState)]
     assert [(s.seq, s.mode, s.goal) for s in first] == [(0, "moving", "p1")]
-    announce = messages.Announce(round=0, robots=[], points=[
-        messages.Point(id=p.id, x_m=p.x_m, y_m=p.y_m) for p in agent.game.points])
+    announce = messages.Announce(round=0, robots=[],
+                                 points=[announced(p) for p in agent.game.points])
     agent.handle("data", KEYS.auction("announce"), messages.encode(announce))
     agent.handle("data", KEYS.auction("award"), messages.encode(
         messages.Award(round=0, point="p1", robot="r1", cost_m=0.0)))

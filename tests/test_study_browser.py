@@ -57,8 +57,6 @@ def closest_pair(poses: dict[str, list[float]]) -> tuple[float, str, str]:
                for b in ids[i + 1:])
 
 
-
-
 def play_one_game(page, config: str, timeout_s: float = 60.0) -> int:
     """Pause the robot of the closest pair when the pair closes in; resume it when the
     pair is apart again. Returns the clicks made."""
