@@ -39,7 +39,9 @@ def test_lost_robot_points_are_reauctioned(router, sig):
         try:
             pid = int(err.wait_for(r"started agent r2 pid (\d+)", 60)[1])
             states = wait_for(lambda: [st for st in listen.of(messages.RobotState)
-                                       if st.seq >= 60], 60, "r2 did not report tick 60")
+                                       if st.seq >= 10], 60, "r2 did not report tick 10")
+            # the lockstep game runs on while the test reads and signals (a fresh clone's
+            # busy suite saw r2 reach p1, at tick 96, after a signal at tick 60): tick 10
             assert states[0].visited == [], "r2 must be lost with points to visit"
             os.kill(pid, sig)
             killed = time.monotonic()
